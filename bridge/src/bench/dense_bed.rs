@@ -1,0 +1,205 @@
+//! The dense-bed benchmark (bench/dense-bed/README.md): 20 000 settled ore spheres in a
+//! 0.2 × 0.2 m box, 20 000 steps, the same walls and parameters as the LIGGGHTS peer.
+
+use std::io::Read;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+use hpgr_dem::wall::Plane;
+use hpgr_dem::{
+    BodySpec, BodyState, Dem, DemConfig, Interaction, Material, MaterialTable, NewParticle,
+    RollingModel, Wall, WallShape,
+};
+
+/// The settled bed (id, diameter_m, density_kg_m3, x_m, y_m, z_m), gzip-compressed.
+const BED_CSV_GZ: &[u8] = include_bytes!("../../../bench/dense-bed/dense_bed.csv.gz");
+
+/// Steps of the benchmark as specified.
+pub const STEPS: u64 = 20_000;
+
+/// One sphere of the bed file.
+#[derive(Clone, Copy, Debug)]
+pub struct BedParticle {
+    /// Diameter, m.
+    pub diameter_m: f64,
+    /// Density, kg/m³.
+    pub density_kg_m3: f64,
+    /// Centre, m.
+    pub position_m: DVec3,
+}
+
+/// Reads the shipped bed.
+pub fn read_bed() -> Result<Vec<BedParticle>> {
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(BED_CSV_GZ)
+        .read_to_string(&mut text)
+        .context("decompressing dense_bed.csv.gz")?;
+    let mut bed = Vec::new();
+    for (line_no, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|s| s.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("dense_bed.csv line {}: not numbers", line_no + 1))?;
+        if v.len() != 6 {
+            bail!("dense_bed.csv line {}: expected 6 columns", line_no + 1);
+        }
+        bed.push(BedParticle {
+            diameter_m: v[1],
+            density_kg_m3: v[2],
+            position_m: DVec3::new(v[3], v[4], v[5]),
+        });
+    }
+    Ok(bed)
+}
+
+/// The benchmark scene: ore bed, five steel planes, Hertz–Mindlin with constant-torque rolling
+/// friction, dt 2 µs, skin 1.6 mm.
+pub fn build(bed: &[BedParticle]) -> Result<Dem> {
+    let ore = Material {
+        name: "ore".into(),
+        density_kg_m3: 3011.0,
+        youngs_modulus_pa: 5.0e9,
+        poisson_ratio: 0.25,
+    };
+    let steel = Material {
+        name: "steel".into(),
+        density_kg_m3: 7800.0,
+        youngs_modulus_pa: 2.1e11,
+        poisson_ratio: 0.3,
+    };
+    let materials = MaterialTable::new(vec![ore, steel], |a, b| {
+        Some(if a == 0 && b == 0 {
+            Interaction {
+                restitution: 0.20,
+                friction: 0.55,
+                rolling_friction: 0.51,
+            }
+        } else {
+            Interaction {
+                restitution: 0.15,
+                friction: 0.49,
+                rolling_friction: 0.47,
+            }
+        })
+    })?;
+    let config = DemConfig {
+        gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
+        dt_s: 2.0e-6,
+        skin_m: 0.0016,
+        rolling: RollingModel::ConstantTorque,
+        periodic: None,
+        resort_every_rebuilds: 20,
+    };
+    let planes = [
+        ("floor", DVec3::ZERO, DVec3::Z),
+        ("x-", DVec3::new(-0.1, 0.0, 0.0), DVec3::X),
+        ("x+", DVec3::new(0.1, 0.0, 0.0), DVec3::NEG_X),
+        ("y-", DVec3::new(0.0, -0.1, 0.0), DVec3::Y),
+        ("y+", DVec3::new(0.0, 0.1, 0.0), DVec3::NEG_Y),
+    ];
+    let walls = planes
+        .iter()
+        .map(|(name, point, normal)| {
+            Ok(Wall {
+                name: name.to_string(),
+                body: 0,
+                material: 1,
+                shape: WallShape::Plane(
+                    Plane::new(*point, *normal).map_err(|e| anyhow::anyhow!(e))?,
+                ),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let body = BodySpec {
+        name: "box".into(),
+        state: BodyState::at_rest(DVec3::ZERO),
+    };
+    let mut dem = Dem::new(config, materials, vec![body], walls)?;
+    for p in bed {
+        if (p.density_kg_m3 - 3011.0).abs() > 1e-9 {
+            bail!("dense bed: unexpected density {}", p.density_kg_m3);
+        }
+        dem.add_particle(&NewParticle {
+            radius_m: 0.5 * p.diameter_m,
+            material: 0,
+            position_m: p.position_m,
+            velocity_m_s: DVec3::ZERO,
+            spin_rad_s: DVec3::ZERO,
+        })?;
+    }
+    Ok(dem)
+}
+
+/// What one project run of the benchmark measured.
+#[derive(Clone, Debug)]
+pub struct ProjectRun {
+    /// Threads used.
+    pub threads: usize,
+    /// Steps run.
+    pub steps: u64,
+    /// Particles.
+    pub particles: usize,
+    /// Wall time of the stepping, s.
+    pub stepping_s: f64,
+    /// Mean particle displacement over the run, m.
+    pub mean_displacement_m: f64,
+    /// Total vertical force of the five walls (mean over the last 1000 steps) over the bed's
+    /// weight.
+    pub wall_force_over_weight: f64,
+    /// Kinetic energy at the end, J.
+    pub kinetic_energy_j: f64,
+    /// Neighbour rebuilds during the run.
+    pub rebuilds: u64,
+}
+
+impl ProjectRun {
+    /// Particle-steps per second.
+    pub fn particle_steps_per_s(&self) -> f64 {
+        (self.steps as f64 * self.particles as f64) / self.stepping_s
+    }
+}
+
+/// Runs the project side for `steps` steps on `threads` threads.
+pub fn run_project(bed: &[BedParticle], steps: u64, threads: usize) -> Result<ProjectRun> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("building the thread pool")?;
+    pool.install(|| {
+        let mut dem = build(bed)?;
+        let start_positions: Vec<(u64, DVec3)> = {
+            let p = dem.particles();
+            p.id.iter()
+                .copied()
+                .zip(p.position_m.iter().copied())
+                .collect()
+        };
+        let dt = dem.config().dt_s;
+        let tail = steps.min(1000);
+        let clock = Instant::now();
+        dem.advance((steps - tail) as f64 * dt)?;
+        let report = dem.advance(tail as f64 * dt)?;
+        let stepping_s = clock.elapsed().as_secs_f64();
+        let p = dem.particles();
+        let mut by_id = vec![DVec3::ZERO; start_positions.len()];
+        for (id, x) in &start_positions {
+            by_id[*id as usize] = *x;
+        }
+        let total_displacement: f64 = (0..p.len())
+            .map(|i| (p.position_m[i] - by_id[p.id[i] as usize]).length())
+            .sum();
+        let weight_n = p.total_mass_kg() * 9.81;
+        Ok(ProjectRun {
+            threads,
+            steps,
+            particles: p.len(),
+            stepping_s,
+            mean_displacement_m: total_displacement / p.len() as f64,
+            wall_force_over_weight: -report.wrench[0].force_n.z / weight_n,
+            kinetic_energy_j: p.kinetic_energy_j(),
+            rebuilds: dem.rebuild_count(),
+        })
+    })
+}

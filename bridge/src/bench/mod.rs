@@ -1,0 +1,4 @@
+//! Benchmarks run by `hpgr bench`: the project's DEM against a peer code on the same work.
+
+pub mod dense_bed;
+pub mod liggghts;

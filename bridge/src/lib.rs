@@ -1,0 +1,3 @@
+//! hpgr-bridge: the co-simulation master of hpgr-cosim, its scenes, and the `hpgr` command line.
+
+pub mod bench;

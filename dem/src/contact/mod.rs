@@ -1,0 +1,66 @@
+//! The Hertz–Mindlin contact law (PHYSICS.md §2) and the loops that apply it.
+//!
+//! `law.rs` holds the force of one contact; `pairs.rs` the particle–particle loop over the
+//! Verlet list; `walls.rs` the particle–wall loop. Both loops are generic over the scene's
+//! [`Features`] so that a feature the scene does not use costs nothing.
+
+pub mod law;
+pub mod pairs;
+pub mod walls;
+
+/// Rolling-resistance model of a scene.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum RollingModel {
+    /// No rolling resistance.
+    #[default]
+    None,
+    /// EDEM "standard" / LIGGGHTS `cdt` (type A): constant torque μr |Fn| R' against the
+    /// body's own spin.
+    ConstantTorque,
+    /// Elastic–plastic spring–dashpot (type C, Ai et al. 2011), with viscous damping ratio
+    /// `damping_ratio` below full mobilisation.
+    Epsd {
+        /// Viscous damping ratio η of the rolling dashpot (dimensionless).
+        damping_ratio: f64,
+    },
+}
+
+/// Const tags of the rolling model, for kernel specialisation.
+pub mod rolling_tag {
+    /// No rolling resistance.
+    pub const NONE: u8 = 0;
+    /// Constant directional torque.
+    pub const CONSTANT_TORQUE: u8 = 1;
+    /// Elastic–plastic spring–dashpot.
+    pub const EPSD: u8 = 2;
+}
+
+impl RollingModel {
+    /// The const tag of this model.
+    pub fn tag(&self) -> u8 {
+        match self {
+            RollingModel::None => rolling_tag::NONE,
+            RollingModel::ConstantTorque => rolling_tag::CONSTANT_TORQUE,
+            RollingModel::Epsd { .. } => rolling_tag::EPSD,
+        }
+    }
+
+    /// η of the EPSD model (zero for the others).
+    pub fn damping_ratio(&self) -> f64 {
+        match self {
+            RollingModel::Epsd { damping_ratio } => *damping_ratio,
+            _ => 0.0,
+        }
+    }
+}
+
+/// The features a scene uses, fixed at scene load; they select the specialised kernel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Features {
+    /// Tangential (Mindlin) force with history: off when every friction coefficient is zero.
+    pub tangential: bool,
+    /// Rolling-resistance model.
+    pub rolling: RollingModel,
+    /// Periodic boundary along one axis.
+    pub periodic: bool,
+}

@@ -1,0 +1,46 @@
+//! hpgr-dem: the DEM particle solver of hpgr-cosim.
+//!
+//! Hertz–Mindlin spheres (PHYSICS.md §2) against each other and against walls attached to
+//! bodies whose motion the caller sets per interval; the solver returns each body's
+//! impulse-averaged wrench. See `solver` for the step and DESIGN.md for the architecture.
+
+// Numeric loops index several parallel arrays by one slot; iterators would hide that.
+#![allow(clippy::needless_range_loop)]
+
+pub mod body;
+pub mod contact;
+pub mod material;
+pub mod neighbor;
+pub mod particles;
+pub mod solver;
+pub mod timestep;
+pub mod wall;
+
+pub use body::{BodyMotion, BodyState, Wrench};
+pub use contact::{Features, RollingModel};
+pub use material::{Interaction, Material, MaterialTable};
+pub use neighbor::Periodic;
+pub use particles::{NewParticle, ParticleSet};
+pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};
+pub use wall::WallShape;
+
+/// Errors of the DEM solver.
+#[derive(Debug, thiserror::Error)]
+pub enum DemError {
+    /// A setting or an input value is out of range; the text names it.
+    #[error("{0}")]
+    InvalidInput(String),
+    /// The time step is too large for the contacts.
+    #[error("{0}")]
+    TimeStep(String),
+    /// A particle's state became NaN or infinite.
+    #[error("non-finite particle state at step {step} (t = {time_s:.6e} s){}", particle_id.map(|id| format!(", particle id {id}")).unwrap_or_default())]
+    NonFinite {
+        /// Sub-step at which it was detected.
+        step: u64,
+        /// Simulated time, s.
+        time_s: f64,
+        /// Id of the first non-finite particle found.
+        particle_id: Option<u64>,
+    },
+}

@@ -1,0 +1,166 @@
+//! The Verlet pair list: every particle pair closer than r_i + r_j + skin, with the contact
+//! history (tangential displacement, rolling spring torque) kept across rebuilds.
+//!
+//! Storage is CSR by owner: the pairs owned by slot i are `offsets[i]..offsets[i + 1]`, each
+//! naming its `partner`. A reverse CSR lists, per slot, the pairs where it is the partner, in
+//! increasing pair order, so the partner side of every force is gathered in a fixed order.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use super::{MultiGrid, Periodic};
+
+/// Slot map entry of a particle that did not exist at the previous build.
+pub const NEW_SLOT: u32 = u32::MAX;
+
+/// Particles per parallel work item (independent of the thread count, so results are too).
+pub const CHUNK: usize = 256;
+
+/// The pair list with its contact history.
+#[derive(Clone, Debug, Default)]
+pub struct PairList {
+    /// CSR offsets by owner slot (len = particles + 1).
+    pub offsets: Vec<u32>,
+    /// Partner slot of each pair.
+    pub partner: Vec<u32>,
+    /// Tangential displacement of each pair (owner relative to partner), m.
+    pub shear_m: Vec<DVec3>,
+    /// EPSD rolling spring torque on the owner, N·m (empty unless the EPSD model is on).
+    pub rolling_nm: Vec<DVec3>,
+    /// Reverse CSR offsets by partner slot.
+    pub reverse_offsets: Vec<u32>,
+    /// Pair indices of each partner slot, increasing.
+    pub reverse_pair: Vec<u32>,
+}
+
+impl PairList {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.partner.len()
+    }
+
+    /// True when there is no pair.
+    pub fn is_empty(&self) -> bool {
+        self.partner.is_empty()
+    }
+
+    /// Builds the list for the current positions and carries over the history of `old`.
+    ///
+    /// `new_to_old[i]` is the slot that particle i had when `old` was built (or [`NEW_SLOT`]);
+    /// `None` means the slots did not change.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        grid: &MultiGrid,
+        positions_m: &[DVec3],
+        radii_m: &[f64],
+        skin_m: f64,
+        periodic: Option<Periodic>,
+        with_rolling_history: bool,
+        old: &PairList,
+        new_to_old: Option<&[u32]>,
+    ) -> PairList {
+        let n = positions_m.len();
+        struct Chunk {
+            counts: Vec<u32>,
+            partner: Vec<u32>,
+            shear: Vec<DVec3>,
+            rolling: Vec<DVec3>,
+        }
+        let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                let mut out = Chunk {
+                    counts: Vec::with_capacity(range.len()),
+                    partner: Vec::with_capacity(range.len() * 8),
+                    shear: Vec::new(),
+                    rolling: Vec::new(),
+                };
+                for p in range {
+                    let before = out.partner.len();
+                    let xp = positions_m[p];
+                    let rp = radii_m[p];
+                    grid.for_each_candidate(p, xp, rp, |q| {
+                        let mut d = xp - positions_m[q];
+                        if let Some(pb) = periodic {
+                            d = pb.minimum_image(d);
+                        }
+                        let reach = rp + radii_m[q] + skin_m;
+                        if d.length_squared() < reach * reach {
+                            out.partner.push(q as u32);
+                        }
+                    });
+                    out.partner[before..].sort_unstable();
+                    out.counts.push((out.partner.len() - before) as u32);
+                    for k in before..out.partner.len() {
+                        let q = out.partner[k] as usize;
+                        let (shear, rolling) = old.history_of(p, q, new_to_old);
+                        out.shear.push(shear);
+                        if with_rolling_history {
+                            out.rolling.push(rolling);
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+
+        let total: usize = chunks.iter().map(|c| c.partner.len()).sum();
+        let mut list = PairList {
+            offsets: Vec::with_capacity(n + 1),
+            partner: Vec::with_capacity(total),
+            shear_m: Vec::with_capacity(total),
+            rolling_nm: Vec::with_capacity(if with_rolling_history { total } else { 0 }),
+            reverse_offsets: vec![0; n + 1],
+            reverse_pair: vec![0; total],
+        };
+        list.offsets.push(0);
+        for c in chunks {
+            let mut at = *list.offsets.last().unwrap();
+            for count in c.counts {
+                at += count;
+                list.offsets.push(at);
+            }
+            list.partner.extend_from_slice(&c.partner);
+            list.shear_m.extend_from_slice(&c.shear);
+            list.rolling_nm.extend_from_slice(&c.rolling);
+        }
+        for &q in &list.partner {
+            list.reverse_offsets[q as usize + 1] += 1;
+        }
+        for i in 0..n {
+            list.reverse_offsets[i + 1] += list.reverse_offsets[i];
+        }
+        let mut fill = list.reverse_offsets.clone();
+        for (k, &q) in list.partner.iter().enumerate() {
+            list.reverse_pair[fill[q as usize] as usize] = k as u32;
+            fill[q as usize] += 1;
+        }
+        list
+    }
+
+    /// History of the pair (p, q) (current slots) in this (older) list: (shear, rolling), zero
+    /// when the pair was not listed. A pair stored the other way round has its history negated.
+    fn history_of(&self, p: usize, q: usize, new_to_old: Option<&[u32]>) -> (DVec3, DVec3) {
+        let (po, qo) = match new_to_old {
+            Some(map) => (map[p], map[q]),
+            None => (p as u32, q as u32),
+        };
+        if po == NEW_SLOT || qo == NEW_SLOT || self.offsets.len() <= po.max(qo) as usize + 1 {
+            return (DVec3::ZERO, DVec3::ZERO);
+        }
+        let rolling = |k: usize| self.rolling_nm.get(k).copied().unwrap_or(DVec3::ZERO);
+        let seg = |o: u32| self.offsets[o as usize] as usize..self.offsets[o as usize + 1] as usize;
+        for k in seg(po) {
+            if self.partner[k] == qo {
+                return (self.shear_m[k], rolling(k));
+            }
+        }
+        for k in seg(qo) {
+            if self.partner[k] == po {
+                return (-self.shear_m[k], -rolling(k));
+            }
+        }
+        (DVec3::ZERO, DVec3::ZERO)
+    }
+}

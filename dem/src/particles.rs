@@ -1,0 +1,134 @@
+//! Particle storage: spheres in structure-of-arrays form, with stable ids.
+
+use glam::DVec3;
+
+/// One sphere to insert, in the units of its fields.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NewParticle {
+    /// Radius, m.
+    pub radius_m: f64,
+    /// Material index in the scene's material table.
+    pub material: u16,
+    /// Centre position, m.
+    pub position_m: DVec3,
+    /// Velocity, m/s.
+    pub velocity_m_s: DVec3,
+    /// Angular velocity, rad/s.
+    pub spin_rad_s: DVec3,
+}
+
+/// All particles, structure of arrays; index `i` is a slot, `id[i]` the stable identity.
+///
+/// Slots are renumbered by insertion, deletion and the periodic spatial re-sort; ids never are.
+#[derive(Clone, Debug, Default)]
+pub struct ParticleSet {
+    /// Stable id of each particle.
+    pub id: Vec<u64>,
+    /// Radius, m.
+    pub radius_m: Vec<f64>,
+    /// Mass, kg.
+    pub mass_kg: Vec<f64>,
+    /// 1 / mass, 1/kg.
+    pub inv_mass_per_kg: Vec<f64>,
+    /// 1 / moment of inertia (solid sphere, 2/5 m r²), 1/(kg·m²).
+    pub inv_inertia_per_kg_m2: Vec<f64>,
+    /// Material index.
+    pub material: Vec<u16>,
+    /// Centre position, m.
+    pub position_m: Vec<DVec3>,
+    /// Velocity, m/s.
+    pub velocity_m_s: Vec<DVec3>,
+    /// Angular velocity, rad/s.
+    pub spin_rad_s: Vec<DVec3>,
+    /// Total force of the last force evaluation, N.
+    pub force_n: Vec<DVec3>,
+    /// Total torque of the last force evaluation, N·m.
+    pub torque_nm: Vec<DVec3>,
+    /// Id given to the next inserted particle.
+    pub next_id: u64,
+}
+
+impl ParticleSet {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// True when there is no particle.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Appends a particle of density `density_kg_m3` and returns its id.
+    pub fn push(&mut self, p: &NewParticle, density_kg_m3: f64) -> u64 {
+        let mass = density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * p.radius_m.powi(3);
+        let id = self.next_id;
+        self.next_id += 1;
+        self.id.push(id);
+        self.radius_m.push(p.radius_m);
+        self.mass_kg.push(mass);
+        self.inv_mass_per_kg.push(1.0 / mass);
+        self.inv_inertia_per_kg_m2
+            .push(1.0 / (0.4 * mass * p.radius_m * p.radius_m));
+        self.material.push(p.material);
+        self.position_m.push(p.position_m);
+        self.velocity_m_s.push(p.velocity_m_s);
+        self.spin_rad_s.push(p.spin_rad_s);
+        self.force_n.push(DVec3::ZERO);
+        self.torque_nm.push(DVec3::ZERO);
+        id
+    }
+
+    /// Keeps the particles for which `keep[i]` is true, in order. Returns, for each new slot, the
+    /// slot it had before.
+    pub fn retain(&mut self, keep: &[bool]) -> Vec<u32> {
+        let new_to_old: Vec<u32> = (0..self.len() as u32)
+            .filter(|&i| keep[i as usize])
+            .collect();
+        self.permute(&new_to_old);
+        new_to_old
+    }
+
+    /// Reorders (and possibly drops) slots: new slot `k` takes old slot `new_to_old[k]`.
+    pub fn permute(&mut self, new_to_old: &[u32]) {
+        fn gather<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            *v = order.iter().map(|&o| v[o as usize]).collect();
+        }
+        gather(&mut self.id, new_to_old);
+        gather(&mut self.radius_m, new_to_old);
+        gather(&mut self.mass_kg, new_to_old);
+        gather(&mut self.inv_mass_per_kg, new_to_old);
+        gather(&mut self.inv_inertia_per_kg_m2, new_to_old);
+        gather(&mut self.material, new_to_old);
+        gather(&mut self.position_m, new_to_old);
+        gather(&mut self.velocity_m_s, new_to_old);
+        gather(&mut self.spin_rad_s, new_to_old);
+        gather(&mut self.force_n, new_to_old);
+        gather(&mut self.torque_nm, new_to_old);
+    }
+
+    /// Total kinetic energy (translation and rotation), J.
+    pub fn kinetic_energy_j(&self) -> f64 {
+        (0..self.len())
+            .map(|i| {
+                0.5 * self.mass_kg[i] * self.velocity_m_s[i].length_squared()
+                    + 0.5 * self.spin_rad_s[i].length_squared() / self.inv_inertia_per_kg_m2[i]
+            })
+            .sum()
+    }
+
+    /// Total mass, kg.
+    pub fn total_mass_kg(&self) -> f64 {
+        self.mass_kg.iter().sum()
+    }
+
+    /// Smallest radius, m (infinite when empty).
+    pub fn min_radius_m(&self) -> f64 {
+        self.radius_m.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Largest radius, m (zero when empty).
+    pub fn max_radius_m(&self) -> f64 {
+        self.radius_m.iter().copied().fold(0.0, f64::max)
+    }
+}

@@ -1,0 +1,840 @@
+//! The DEM solver: scene data, mutable state, and the step.
+//!
+//! One sub-step (velocity Verlet, LIGGGHTS' `nve/sphere`):
+//! 1. half kick and drift of every particle (`integrate`);
+//! 2. neighbour rebuild when a particle or body moved more than the skin allows;
+//! 3. pair forces, owner side (`contact::pairs`);
+//! 4. per particle: partner sides gathered, wall contacts, second half kick;
+//! 5. body wrenches reduced in candidate order.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::body::{BodyMotion, BodyState, Wrench};
+use crate::contact::law::spin_direction;
+use crate::contact::pairs::{owner_pass, LoopSettings, PairChunk, ParticleView};
+use crate::contact::walls::particle_walls;
+use crate::contact::{rolling_tag, Features, RollingModel};
+use crate::material::MaterialTable;
+use crate::neighbor::pair_list::{CHUNK, NEW_SLOT};
+use crate::neighbor::{MultiGrid, PairList, Periodic, WallList};
+use crate::particles::{NewParticle, ParticleSet};
+use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
+use crate::wall::WallShape;
+use crate::DemError;
+
+/// A wall: a shape attached to a body, of a material.
+#[derive(Clone, Debug)]
+pub struct Wall {
+    /// Name used in errors and reports.
+    pub name: String,
+    /// Index of the body it is attached to.
+    pub body: usize,
+    /// Material index.
+    pub material: u16,
+    /// Geometry in the body's local frame.
+    pub shape: WallShape,
+}
+
+/// A body (a rigid frame carrying walls) at the start of a run.
+#[derive(Clone, Debug)]
+pub struct BodySpec {
+    /// Name used in errors and reports.
+    pub name: String,
+    /// Initial pose and velocity.
+    pub state: BodyState,
+}
+
+/// Solver settings fixed for a run.
+#[derive(Clone, Debug)]
+pub struct DemConfig {
+    /// Gravitational acceleration, m/s².
+    pub gravity_m_s2: DVec3,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Verlet skin: pairs closer than r_i + r_j + skin are listed, m.
+    pub skin_m: f64,
+    /// Rolling-resistance model.
+    pub rolling: RollingModel,
+    /// Periodic boundary along one axis.
+    pub periodic: Option<Periodic>,
+    /// Spatial re-sort of the particle slots every this many rebuilds (0: never).
+    pub resort_every_rebuilds: u32,
+}
+
+impl Default for DemConfig {
+    fn default() -> Self {
+        Self {
+            gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
+            dt_s: 1e-6,
+            skin_m: 1e-3,
+            rolling: RollingModel::None,
+            periodic: None,
+            resort_every_rebuilds: 20,
+        }
+    }
+}
+
+/// Everything that changes during a run: a snapshot of it restores the run bit for bit.
+#[derive(Clone, Debug, Default)]
+pub struct DemState {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Sub-steps done.
+    pub step: u64,
+    /// The particles.
+    pub particles: ParticleSet,
+    /// Body states at `time_s`.
+    pub bodies: Vec<BodyState>,
+    /// Neighbour rebuilds done.
+    pub rebuilds: u64,
+    pairs: PairList,
+    wall_list: WallList,
+    build_positions_m: Vec<DVec3>,
+    build_bodies: Vec<BodyState>,
+    /// Current slot → slot at the last build, after insertions or deletions since it.
+    slot_map: Option<Vec<u32>>,
+    forces_valid: bool,
+}
+
+/// Per-body mean wrench over an `advance`, and what else happened in it.
+#[derive(Clone, Debug, Default)]
+pub struct StepReport {
+    /// Impulse-averaged wrench on each body over the interval.
+    pub wrench: Vec<Wrench>,
+    /// Sub-steps taken.
+    pub substeps: u64,
+}
+
+type ForcesFn = fn(&mut Dem, kick: bool);
+
+/// Scratch arrays reused by every step (not part of the state: recomputed each step).
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    partner_force_n: Vec<DVec3>,
+    partner_torque_nm: Vec<DVec3>,
+    spin_direction: Vec<DVec3>,
+    wall_wrench: Vec<Wrench>,
+    bodies_now: Vec<BodyState>,
+}
+
+/// The DEM solver of one scene.
+pub struct Dem {
+    config: DemConfig,
+    materials: MaterialTable,
+    walls: Vec<Wall>,
+    body_names: Vec<String>,
+    features: Features,
+    forces: ForcesFn,
+    state: DemState,
+    motions: Vec<Option<BodyMotion>>,
+    scratch: Scratch,
+}
+
+impl Dem {
+    /// A solver with no particles yet. Walls name their body by index into `bodies`.
+    pub fn new(
+        config: DemConfig,
+        materials: MaterialTable,
+        bodies: Vec<BodySpec>,
+        walls: Vec<Wall>,
+    ) -> Result<Self, DemError> {
+        if !(config.dt_s > 0.0 && config.dt_s.is_finite()) {
+            return Err(DemError::InvalidInput(format!(
+                "dt must be positive, got {} s",
+                config.dt_s
+            )));
+        }
+        if !(config.skin_m > 0.0 && config.skin_m.is_finite()) {
+            return Err(DemError::InvalidInput(format!(
+                "skin must be positive, got {} m",
+                config.skin_m
+            )));
+        }
+        if !config.gravity_m_s2.is_finite() {
+            return Err(DemError::InvalidInput("gravity must be finite".into()));
+        }
+        if let RollingModel::Epsd { damping_ratio } = config.rolling {
+            if !(damping_ratio >= 0.0 && damping_ratio.is_finite()) {
+                return Err(DemError::InvalidInput(format!(
+                    "EPSD damping ratio must be ≥ 0, got {damping_ratio}"
+                )));
+            }
+        }
+        if let Some(p) = config.periodic {
+            if p.axis > 2 || p.hi_m <= p.lo_m || !p.length_m().is_finite() {
+                return Err(DemError::InvalidInput(format!(
+                    "periodic boundary: need axis 0–2 and hi > lo, got axis {} [{}, {}] m",
+                    p.axis, p.lo_m, p.hi_m
+                )));
+            }
+        }
+        for w in &walls {
+            if w.body >= bodies.len() {
+                return Err(DemError::InvalidInput(format!(
+                    "wall `{}`: body index {} does not exist ({} bodies)",
+                    w.name,
+                    w.body,
+                    bodies.len()
+                )));
+            }
+            if w.material as usize >= materials.len() {
+                return Err(DemError::InvalidInput(format!(
+                    "wall `{}`: material index {} does not exist",
+                    w.name, w.material
+                )));
+            }
+        }
+        let features = Features {
+            tangential: materials.any_friction(),
+            rolling: if materials.any_rolling_friction() {
+                config.rolling
+            } else {
+                RollingModel::None
+            },
+            periodic: config.periodic.is_some(),
+        };
+        let states: Vec<BodyState> = bodies.iter().map(|b| b.state).collect();
+        Ok(Self {
+            forces: select_kernel(&features),
+            features,
+            materials,
+            walls,
+            body_names: bodies.into_iter().map(|b| b.name).collect(),
+            motions: vec![None; states.len()],
+            state: DemState {
+                bodies: states.clone(),
+                build_bodies: states,
+                ..DemState::default()
+            },
+            config,
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &DemConfig {
+        &self.config
+    }
+
+    /// The features the kernel was specialised for.
+    pub fn features(&self) -> Features {
+        self.features
+    }
+
+    /// The material table.
+    pub fn materials(&self) -> &MaterialTable {
+        &self.materials
+    }
+
+    /// The walls.
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// Body names, by index.
+    pub fn body_names(&self) -> &[String] {
+        &self.body_names
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &ParticleSet {
+        &self.state.particles
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.state.time_s
+    }
+
+    /// Sub-steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.state.step
+    }
+
+    /// Neighbour rebuilds done.
+    pub fn rebuild_count(&self) -> u64 {
+        self.state.rebuilds
+    }
+
+    /// Body states at the current time.
+    pub fn bodies(&self) -> &[BodyState] {
+        &self.state.bodies
+    }
+
+    /// Number of listed pairs (touching or within the skin).
+    pub fn pair_count(&self) -> usize {
+        self.state.pairs.len()
+    }
+
+    /// Adds a particle; returns its stable id.
+    pub fn add_particle(&mut self, p: &NewParticle) -> Result<u64, DemError> {
+        if !(p.radius_m > 0.0 && p.radius_m.is_finite()) {
+            return Err(DemError::InvalidInput(format!(
+                "particle radius must be positive, got {} m",
+                p.radius_m
+            )));
+        }
+        if p.material as usize >= self.materials.len() {
+            return Err(DemError::InvalidInput(format!(
+                "particle material index {} does not exist",
+                p.material
+            )));
+        }
+        if !(p.position_m.is_finite() && p.velocity_m_s.is_finite() && p.spin_rad_s.is_finite()) {
+            return Err(DemError::InvalidInput(
+                "particle position, velocity and spin must be finite".into(),
+            ));
+        }
+        let s = &mut self.state;
+        let n = s.particles.len();
+        let map = s
+            .slot_map
+            .get_or_insert_with(|| (0..n as u32).collect::<Vec<u32>>());
+        map.push(NEW_SLOT);
+        let density = self.materials.materials()[p.material as usize].density_kg_m3;
+        s.forces_valid = false;
+        Ok(s.particles.push(p, density))
+    }
+
+    /// Removes the particles for which `remove(slot)` is true; returns how many and their mass, kg.
+    pub fn remove_particles(&mut self, remove: impl Fn(usize) -> bool) -> (usize, f64) {
+        let s = &mut self.state;
+        let n = s.particles.len();
+        let keep: Vec<bool> = (0..n).map(|i| !remove(i)).collect();
+        let removed_mass: f64 = (0..n)
+            .filter(|&i| !keep[i])
+            .map(|i| s.particles.mass_kg[i])
+            .sum();
+        let removed = keep.iter().filter(|k| !**k).count();
+        if removed == 0 {
+            return (0, 0.0);
+        }
+        let new_to_current = s.particles.retain(&keep);
+        let map = match s.slot_map.take() {
+            Some(old) => new_to_current.iter().map(|&c| old[c as usize]).collect(),
+            None => new_to_current,
+        };
+        s.slot_map = Some(map);
+        s.forces_valid = false;
+        (removed, removed_mass)
+    }
+
+    /// The smallest Rayleigh time over the particles present, s (infinite without particles).
+    pub fn rayleigh_time_s(&self) -> f64 {
+        let p = &self.state.particles;
+        (0..p.len())
+            .map(|i| {
+                rayleigh_time_s(
+                    p.radius_m[i],
+                    &self.materials.materials()[p.material[i] as usize],
+                )
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Checks dt against the Rayleigh time: an error beyond [`MAX_FRACTION`], a warning text
+    /// beyond [`WARN_FRACTION`].
+    pub fn check_time_step(&self) -> Result<Option<String>, DemError> {
+        let t_r = self.rayleigh_time_s();
+        let fraction = self.config.dt_s / t_r;
+        if fraction > MAX_FRACTION {
+            return Err(DemError::TimeStep(format!(
+                "dt = {:.3e} s is {:.0} % of the Rayleigh time {:.3e} s of the smallest particle \
+                 (at most {:.0} % is allowed, 10–40 % is usual)",
+                self.config.dt_s,
+                fraction * 100.0,
+                t_r,
+                MAX_FRACTION * 100.0
+            )));
+        }
+        if fraction > WARN_FRACTION {
+            return Ok(Some(format!(
+                "dt = {:.3e} s is {:.0} % of the Rayleigh time {:.3e} s (10–40 % is usual)",
+                self.config.dt_s,
+                fraction * 100.0,
+                t_r
+            )));
+        }
+        Ok(None)
+    }
+
+    /// Sets the motion of `body` over the next `advance(h)`; `motion.duration_s` must equal h.
+    /// A body without a motion keeps its current velocity and angular velocity.
+    pub fn set_body_motion(&mut self, body: usize, motion: BodyMotion) -> Result<(), DemError> {
+        if body >= self.motions.len() {
+            return Err(DemError::InvalidInput(format!(
+                "body index {body} does not exist"
+            )));
+        }
+        self.motions[body] = Some(motion);
+        Ok(())
+    }
+
+    /// A snapshot of the whole mutable state.
+    pub fn get_state(&self) -> DemState {
+        self.state.clone()
+    }
+
+    /// Restores a snapshot taken by [`Dem::get_state`] of this solver; the run continues bit for bit.
+    pub fn set_state(&mut self, state: DemState) -> Result<(), DemError> {
+        if state.bodies.len() != self.body_names.len() {
+            return Err(DemError::InvalidInput(format!(
+                "state has {} bodies, the scene {}",
+                state.bodies.len(),
+                self.body_names.len()
+            )));
+        }
+        self.state = state;
+        self.motions.iter_mut().for_each(|m| *m = None);
+        Ok(())
+    }
+
+    /// Advances by `h_s`, a whole number of time steps. Returns each body's impulse-averaged
+    /// wrench over the interval.
+    pub fn advance(&mut self, h_s: f64) -> Result<StepReport, DemError> {
+        let dt = self.config.dt_s;
+        let substeps = (h_s / dt).round();
+        if substeps.is_nan() || substeps < 1.0 || (substeps * dt - h_s).abs() > 1e-9 * h_s {
+            return Err(DemError::InvalidInput(format!(
+                "interval {h_s} s is not a whole number of time steps of {dt} s"
+            )));
+        }
+        let substeps = substeps as u64;
+        let motions: Vec<BodyMotion> = (0..self.state.bodies.len())
+            .map(|b| {
+                self.motions[b]
+                    .take()
+                    .unwrap_or_else(|| BodyMotion::steady(self.state.bodies[b], h_s))
+            })
+            .collect();
+        for (b, m) in motions.iter().enumerate() {
+            if (m.duration_s - h_s).abs() > 1e-9 * h_s {
+                return Err(DemError::InvalidInput(format!(
+                    "motion of body `{}` spans {} s, the interval is {h_s} s",
+                    self.body_names[b], m.duration_s
+                )));
+            }
+        }
+        let mut impulse = vec![Wrench::default(); motions.len()];
+        if !self.state.forces_valid {
+            self.scratch.bodies_now = self.state.bodies.clone();
+            self.rebuild();
+            (self.forces)(self, false);
+            self.state.forces_valid = true;
+        }
+        for k in 0..substeps {
+            let elapsed = (k + 1) as f64 * dt;
+            self.scratch.bodies_now.clear();
+            self.scratch
+                .bodies_now
+                .extend(motions.iter().map(|m| m.at(elapsed)));
+            let moved_m = self.kick_and_drift();
+            if !moved_m.is_finite() {
+                return Err(self.non_finite_error());
+            }
+            let body_moved_m = self.body_displacement_m();
+            if self.state.slot_map.is_some()
+                || moved_m + moved_m.max(body_moved_m) > self.config.skin_m
+            {
+                self.rebuild();
+            }
+            (self.forces)(self, true);
+            self.reduce_wall_wrench(&mut impulse, dt);
+            self.state.bodies.clone_from(&self.scratch.bodies_now);
+            self.state.step += 1;
+            self.state.time_s += dt;
+        }
+        for w in &mut impulse {
+            *w = Wrench {
+                force_n: w.force_n / h_s,
+                torque_nm: w.torque_nm / h_s,
+                rolling_torque_nm: w.rolling_torque_nm / h_s,
+            };
+        }
+        Ok(StepReport {
+            wrench: impulse,
+            substeps,
+        })
+    }
+
+    fn non_finite_error(&self) -> DemError {
+        let p = &self.state.particles;
+        let bad =
+            (0..p.len()).find(|&i| !(p.position_m[i].is_finite() && p.velocity_m_s[i].is_finite()));
+        DemError::NonFinite {
+            step: self.state.step + 1,
+            time_s: self.state.time_s + self.config.dt_s,
+            particle_id: bad.map(|i| p.id[i]),
+        }
+    }
+
+    /// First half kick and drift; returns the largest displacement since the last build, m
+    /// (NaN when a particle state is not finite).
+    fn kick_and_drift(&mut self) -> f64 {
+        let dt = self.config.dt_s;
+        let half = 0.5 * dt;
+        let want_direction = self.features.rolling.tag() == rolling_tag::CONSTANT_TORQUE;
+        let p = &mut self.state.particles;
+        self.scratch.spin_direction.resize(p.len(), DVec3::ZERO);
+        let build = &self.state.build_positions_m;
+        let max_sq = p
+            .position_m
+            .par_chunks_mut(CHUNK)
+            .zip(p.velocity_m_s.par_chunks_mut(CHUNK))
+            .zip(p.spin_rad_s.par_chunks_mut(CHUNK))
+            .zip(self.scratch.spin_direction.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (((x, v), w), dir))| {
+                let first = c * CHUNK;
+                let mut max_sq = 0.0f64;
+                for k in 0..x.len() {
+                    let i = first + k;
+                    v[k] += (half * p.inv_mass_per_kg[i]) * p.force_n[i];
+                    w[k] += (half * p.inv_inertia_per_kg_m2[i]) * p.torque_nm[i];
+                    x[k] += dt * v[k];
+                    let d = (x[k] - build[i]).length_squared();
+                    // NaN must win the reduction, so test with a comparison that NaN fails.
+                    if d > max_sq || d.is_nan() {
+                        max_sq = d;
+                    }
+                    if want_direction {
+                        dir[k] = spin_direction(w[k]);
+                    }
+                }
+                max_sq
+            })
+            .reduce(|| 0.0, |a, b| if a > b || a.is_nan() { a } else { b });
+        max_sq.sqrt()
+    }
+
+    /// Largest displacement of a body's walls since the last build, m.
+    fn body_displacement_m(&self) -> f64 {
+        let mut moved = 0.0f64;
+        for (b, now) in self.scratch.bodies_now.iter().enumerate() {
+            let then = &self.state.build_bodies[b];
+            let translation = (now.position_m - then.position_m).length();
+            if translation == 0.0 && now.orientation == then.orientation {
+                continue;
+            }
+            let symmetric = self
+                .walls
+                .iter()
+                .filter(|w| w.body == b)
+                .all(|w| w.shape.bound_is_symmetric_about_y());
+            let turned = if symmetric {
+                let a = now.orientation * DVec3::Y;
+                let c = then.orientation * DVec3::Y;
+                a.angle_between(c)
+            } else {
+                (now.orientation * then.orientation.inverse())
+                    .to_axis_angle()
+                    .1
+                    .abs()
+            };
+            // Without an extent bound a rotating asymmetric wall forces a rebuild.
+            let rotation_m = if turned > 0.0 {
+                if symmetric {
+                    turned * 1.0e3
+                } else {
+                    f64::INFINITY
+                }
+            } else {
+                0.0
+            };
+            moved = moved.max(translation + rotation_m);
+        }
+        moved
+    }
+
+    /// Rebuilds the grid, the pair list and the wall candidates, carrying the contact history.
+    fn rebuild(&mut self) {
+        let skin = self.config.skin_m;
+        let periodic = self.config.periodic;
+        let s = &mut self.state;
+        if let Some(pb) = periodic {
+            for x in &mut s.particles.position_m {
+                *x = pb.wrap(*x);
+            }
+        }
+        let mut grid = MultiGrid::build(
+            &s.particles.position_m,
+            &s.particles.radius_m,
+            skin,
+            periodic,
+        );
+        let mut slot_map = s.slot_map.take();
+        let resort = self.config.resort_every_rebuilds > 0
+            && s.rebuilds % self.config.resort_every_rebuilds as u64 == 0;
+        if resort {
+            let n = s.particles.len();
+            let keys: Vec<usize> = s
+                .particles
+                .position_m
+                .iter()
+                .map(|x| grid.sort_key(*x))
+                .collect();
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            order.sort_by_key(|&i| keys[i as usize]);
+            if order.iter().enumerate().any(|(k, &o)| k as u32 != o) {
+                s.particles.permute(&order);
+                slot_map = Some(match slot_map {
+                    Some(old) => order.iter().map(|&c| old[c as usize]).collect(),
+                    None => order,
+                });
+                grid = MultiGrid::build(
+                    &s.particles.position_m,
+                    &s.particles.radius_m,
+                    skin,
+                    periodic,
+                );
+            }
+        }
+        let with_rolling = self.features.rolling.tag() == rolling_tag::EPSD;
+        let old_pairs = std::mem::take(&mut s.pairs);
+        s.pairs = PairList::build(
+            &grid,
+            &s.particles.position_m,
+            &s.particles.radius_m,
+            skin,
+            periodic,
+            with_rolling,
+            &old_pairs,
+            slot_map.as_deref(),
+        );
+        drop(old_pairs);
+        let old_walls = std::mem::take(&mut s.wall_list);
+        let walls = &self.walls;
+        let bodies = &self.scratch.bodies_now;
+        let positions = &s.particles.position_m;
+        let radii = &s.particles.radius_m;
+        s.wall_list = WallList::build(
+            positions.len(),
+            walls.len(),
+            |i, w| {
+                let wall = &walls[w];
+                let local = bodies[wall.body].to_local(positions[i]);
+                wall.shape.distance_bound(local) < radii[i] + skin
+            },
+            &old_walls,
+            slot_map.as_deref(),
+        );
+        // Slots may have been renumbered: refresh the per-slot spin directions.
+        self.scratch
+            .spin_direction
+            .resize(s.particles.len(), DVec3::ZERO);
+        for (d, w) in self
+            .scratch
+            .spin_direction
+            .iter_mut()
+            .zip(&s.particles.spin_rad_s)
+        {
+            *d = spin_direction(*w);
+        }
+        s.build_positions_m.clone_from(&s.particles.position_m);
+        s.build_bodies.clone_from(bodies);
+        s.rebuilds += 1;
+        let n_pairs = s.pairs.len();
+        self.scratch.partner_force_n.resize(n_pairs, DVec3::ZERO);
+        self.scratch.partner_torque_nm.resize(n_pairs, DVec3::ZERO);
+        self.scratch
+            .wall_wrench
+            .resize(s.wall_list.len(), Wrench::default());
+    }
+
+    fn reduce_wall_wrench(&self, impulse: &mut [Wrench], dt: f64) {
+        let list = &self.state.wall_list;
+        for (c, w) in list.wall.iter().enumerate() {
+            let body = self.walls[*w as usize].body;
+            impulse[body].add_scaled(&self.scratch.wall_wrench[c], dt);
+        }
+    }
+}
+
+fn select_kernel(f: &Features) -> ForcesFn {
+    macro_rules! pick {
+        ($t:expr, $p:expr) => {
+            match f.rolling.tag() {
+                rolling_tag::NONE => compute_forces::<$t, { rolling_tag::NONE }, $p>,
+                rolling_tag::CONSTANT_TORQUE => {
+                    compute_forces::<$t, { rolling_tag::CONSTANT_TORQUE }, $p>
+                }
+                _ => compute_forces::<$t, { rolling_tag::EPSD }, $p>,
+            }
+        };
+    }
+    match (f.tangential, f.periodic) {
+        (true, false) => pick!(true, false),
+        (true, true) => pick!(true, true),
+        (false, false) => pick!(false, false),
+        (false, true) => pick!(false, true),
+    }
+}
+
+/// Splits `data` into consecutive pieces ending at each of `ends`.
+fn split_at_ends<T>(mut data: &mut [T], ends: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    for end in ends {
+        let (head, tail) = data.split_at_mut(end - at);
+        out.push(head);
+        data = tail;
+        at = end;
+    }
+    out
+}
+
+/// Forces and torques on every particle and the wall wrenches, by the kernel specialised for
+/// the scene's features; with `kick`, the second half kick follows.
+fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(
+    dem: &mut Dem,
+    kick: bool,
+) {
+    let s = &mut dem.state;
+    let p = &mut s.particles;
+    let n = p.len();
+    let n_chunks = n.div_ceil(CHUNK);
+    let chunk_ends = || (0..n_chunks).map(|c| ((c + 1) * CHUNK).min(n));
+    let settings = LoopSettings {
+        laws: &dem.materials,
+        dt_s: dem.config.dt_s,
+        rolling_damping_ratio: dem.features.rolling.damping_ratio(),
+        periodic: dem.config.periodic,
+        gravity_m_s2: dem.config.gravity_m_s2,
+    };
+    let pairs = &mut s.pairs;
+    let offsets = &pairs.offsets;
+    let pair_ends = || chunk_ends().map(|e| offsets[e] as usize);
+    let empty_rolling = pairs.rolling_nm.is_empty();
+    let mut force = split_at_ends(&mut p.force_n, chunk_ends());
+    let mut torque = split_at_ends(&mut p.torque_nm, chunk_ends());
+    {
+        let view = ParticleView {
+            position_m: &p.position_m,
+            velocity_m_s: &p.velocity_m_s,
+            spin_rad_s: &p.spin_rad_s,
+            spin_direction: &dem.scratch.spin_direction,
+            radius_m: &p.radius_m,
+            mass_kg: &p.mass_kg,
+            inv_mass_per_kg: &p.inv_mass_per_kg,
+            material: &p.material,
+        };
+        let shear = split_at_ends(&mut pairs.shear_m, pair_ends());
+        let rolling: Vec<&mut [DVec3]> = if empty_rolling {
+            (0..n_chunks).map(|_| <&mut [DVec3]>::default()).collect()
+        } else {
+            split_at_ends(&mut pairs.rolling_nm, pair_ends())
+        };
+        let pforce = split_at_ends(&mut dem.scratch.partner_force_n, pair_ends());
+        let ptorque = split_at_ends(&mut dem.scratch.partner_torque_nm, pair_ends());
+        let chunks: Vec<PairChunk> = force
+            .iter_mut()
+            .zip(torque.iter_mut())
+            .zip(shear)
+            .zip(rolling)
+            .zip(pforce)
+            .zip(ptorque)
+            .enumerate()
+            .map(|(c, (((((f, t), sh), ro), pf), pt))| PairChunk {
+                first: c * CHUNK,
+                force_n: f,
+                torque_nm: t,
+                shear_m: sh,
+                rolling_nm: ro,
+                partner_force_n: pf,
+                partner_torque_nm: pt,
+            })
+            .collect();
+        let partner = &pairs.partner;
+        chunks.into_par_iter().for_each(|chunk| {
+            owner_pass::<TANGENTIAL, ROLLING, PERIODIC>(&view, &settings, offsets, partner, chunk)
+        });
+    }
+
+    // Partner sides, walls and the second half kick, per particle.
+    let wl = &mut s.wall_list;
+    let wall_offsets = &wl.offsets;
+    let wall_ends = || chunk_ends().map(|e| wall_offsets[e] as usize);
+    let history = split_at_ends(&mut wl.history, wall_ends());
+    let wrench = split_at_ends(&mut dem.scratch.wall_wrench, wall_ends());
+    let mut velocity = split_at_ends(&mut p.velocity_m_s, chunk_ends());
+    let mut spin = split_at_ends(&mut p.spin_rad_s, chunk_ends());
+    let view_static = (
+        &p.position_m,
+        &p.radius_m,
+        &p.mass_kg,
+        &p.inv_mass_per_kg,
+        &p.inv_inertia_per_kg_m2,
+        &p.material,
+    );
+    let pforce = &dem.scratch.partner_force_n;
+    let ptorque = &dem.scratch.partner_torque_nm;
+    let rev_offsets = &pairs.reverse_offsets;
+    let rev_pair = &pairs.reverse_pair;
+    let walls = &dem.walls;
+    let bodies = &dem.scratch.bodies_now;
+    let spin_dir = &dem.scratch.spin_direction;
+    let half = 0.5 * dem.config.dt_s;
+    let wall_candidate = &wl.wall;
+    force
+        .par_iter_mut()
+        .zip(torque.par_iter_mut())
+        .zip(velocity.par_iter_mut())
+        .zip(spin.par_iter_mut())
+        .zip(history)
+        .zip(wrench)
+        .enumerate()
+        .for_each(|(c, (((((f, t), v), w), hist), wr))| {
+            let first = c * CHUNK;
+            let wall_base = wall_offsets[first] as usize;
+            let (pos, rad, mass, inv_mass, inv_inertia, material) = view_static;
+            for k in 0..f.len() {
+                let i = first + k;
+                let mut fi = f[k];
+                let mut ti = t[k];
+                for &pair in &rev_pair[rev_offsets[i] as usize..rev_offsets[i + 1] as usize] {
+                    let pair = pair as usize;
+                    fi += pforce[pair];
+                    ti += ptorque[pair];
+                }
+                let (w0, w1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
+                if w1 > w0 {
+                    // The wall loop reads velocities, so it sees this particle's current ones.
+                    let vel_i = [v[k]];
+                    let spin_i = [w[k]];
+                    let view = ParticleView {
+                        position_m: &pos[i..=i],
+                        velocity_m_s: &vel_i,
+                        spin_rad_s: &spin_i,
+                        spin_direction: if spin_dir.is_empty() {
+                            &[]
+                        } else {
+                            &spin_dir[i..=i]
+                        },
+                        radius_m: &rad[i..=i],
+                        mass_kg: &mass[i..=i],
+                        inv_mass_per_kg: &inv_mass[i..=i],
+                        material: &material[i..=i],
+                    };
+                    particle_walls::<TANGENTIAL, ROLLING>(
+                        &view,
+                        &settings,
+                        walls,
+                        bodies,
+                        0,
+                        &wall_candidate[w0..w1],
+                        &mut hist[w0 - wall_base..w1 - wall_base],
+                        &mut wr[w0 - wall_base..w1 - wall_base],
+                        &mut fi,
+                        &mut ti,
+                    );
+                }
+                f[k] = fi;
+                t[k] = ti;
+                if kick {
+                    v[k] += (half * inv_mass[i]) * fi;
+                    w[k] += (half * inv_inertia[i]) * ti;
+                }
+            }
+        });
+}
