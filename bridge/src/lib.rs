@@ -1,3 +1,5 @@
 //! hpgr-bridge: the co-simulation master of hpgr-cosim, its scenes, and the `hpgr` command line.
 
 pub mod bench;
+pub mod run;
+pub mod scene;

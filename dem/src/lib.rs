@@ -9,18 +9,26 @@
 
 pub mod body;
 pub mod contact;
+pub mod factory;
 pub mod material;
 pub mod neighbor;
+pub mod outlet;
 pub mod particles;
+pub mod region;
 pub mod solver;
 pub mod timestep;
 pub mod wall;
 
 pub use body::{BodyMotion, BodyState, Wrench};
 pub use contact::{Features, RollingModel};
+pub use factory::{
+    FactorySpec, FactoryState, FactoryTarget, FractionBasis, SizeClass, SizeDistribution,
+};
 pub use material::{Interaction, Material, MaterialTable};
 pub use neighbor::Periodic;
+pub use outlet::{OutletSpec, OutletState};
 pub use particles::{NewParticle, ParticleSet};
+pub use region::Region;
 pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};
 pub use wall::WallShape;
 

@@ -68,6 +68,8 @@ pub struct PairLaw {
     pub damping_factor: f64,
     /// St / Sn = 4 G* / E*.
     pub tangential_stiffness_ratio: f64,
+    /// √(St / Sn): the tangential damping coefficient is this × the normal one.
+    pub tangential_damping_ratio: f64,
     /// Static friction coefficient μs.
     pub friction: f64,
     /// Rolling friction coefficient μr.
@@ -89,6 +91,7 @@ impl PairLaw {
             g_star_pa,
             damping_factor: -2.0 * (5.0f64 / 6.0).sqrt() * damping_beta(c.restitution),
             tangential_stiffness_ratio: 4.0 * g_star_pa / e_star_pa,
+            tangential_damping_ratio: (4.0 * g_star_pa / e_star_pa).sqrt(),
             friction: c.friction,
             rolling_friction: c.rolling_friction,
         }

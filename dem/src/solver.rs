@@ -11,13 +11,14 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::body::{BodyMotion, BodyState, Wrench};
-use crate::contact::law::spin_direction;
-use crate::contact::pairs::{owner_pass, LoopSettings, PairChunk, ParticleView};
+use crate::contact::pairs::{owner_pass, LoopSettings, PairChunk};
 use crate::contact::walls::particle_walls;
-use crate::contact::{rolling_tag, Features, RollingModel};
+use crate::contact::{rolling_tag, Features, Kinematics, RollingModel};
+use crate::factory::{FactorySpec, FactoryState};
 use crate::material::MaterialTable;
 use crate::neighbor::pair_list::{CHUNK, NEW_SLOT};
 use crate::neighbor::{MultiGrid, PairList, Periodic, WallList};
+use crate::outlet::{OutletSpec, OutletState, OUTLET_INTERVAL_STEPS};
 use crate::particles::{NewParticle, ParticleSet};
 use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
 use crate::wall::WallShape;
@@ -95,6 +96,10 @@ pub struct DemState {
     /// Current slot → slot at the last build, after insertions or deletions since it.
     slot_map: Option<Vec<u32>>,
     forces_valid: bool,
+    /// State of each factory, in the order added.
+    factories: Vec<FactoryState>,
+    /// State of each outlet, in the order added.
+    outlets: Vec<OutletState>,
 }
 
 /// Per-body mean wrench over an `advance`, and what else happened in it.
@@ -113,7 +118,8 @@ type ForcesFn = fn(&mut Dem, kick: bool);
 struct Scratch {
     partner_force_n: Vec<DVec3>,
     partner_torque_nm: Vec<DVec3>,
-    spin_direction: Vec<DVec3>,
+    /// Packed per-slot copy of what the contact loops read.
+    kinematics: Vec<Kinematics>,
     wall_wrench: Vec<Wrench>,
     bodies_now: Vec<BodyState>,
 }
@@ -129,6 +135,8 @@ pub struct Dem {
     state: DemState,
     motions: Vec<Option<BodyMotion>>,
     scratch: Scratch,
+    factory_specs: Vec<FactorySpec>,
+    outlet_specs: Vec<OutletSpec>,
 }
 
 impl Dem {
@@ -209,6 +217,8 @@ impl Dem {
             },
             config,
             scratch: Scratch::default(),
+            factory_specs: Vec::new(),
+            outlet_specs: Vec::new(),
         })
     }
 
@@ -320,9 +330,16 @@ impl Dem {
         (removed, removed_mass)
     }
 
-    /// The smallest Rayleigh time over the particles present, s (infinite without particles).
+    /// The smallest Rayleigh time over the particles present and the smallest size of each
+    /// factory, s (infinite without either).
     pub fn rayleigh_time_s(&self) -> f64 {
         let p = &self.state.particles;
+        let factories = self.factory_specs.iter().map(|f| {
+            rayleigh_time_s(
+                0.5 * f.sizes.min_diameter_m(),
+                &self.materials.materials()[f.material as usize],
+            )
+        });
         (0..p.len())
             .map(|i| {
                 rayleigh_time_s(
@@ -330,6 +347,7 @@ impl Dem {
                     &self.materials.materials()[p.material[i] as usize],
                 )
             })
+            .chain(factories)
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -385,6 +403,17 @@ impl Dem {
                 self.body_names.len()
             )));
         }
+        if state.factories.len() != self.factory_specs.len()
+            || state.outlets.len() != self.outlet_specs.len()
+        {
+            return Err(DemError::InvalidInput(format!(
+                "state has {} factories and {} outlets, the solver {} and {}",
+                state.factories.len(),
+                state.outlets.len(),
+                self.factory_specs.len(),
+                self.outlet_specs.len()
+            )));
+        }
         self.state = state;
         self.motions.iter_mut().for_each(|m| *m = None);
         Ok(())
@@ -424,6 +453,7 @@ impl Dem {
             self.state.forces_valid = true;
         }
         for k in 0..substeps {
+            self.apply_outlets_and_factories()?;
             let elapsed = (k + 1) as f64 * dt;
             self.scratch.bodies_now.clear();
             self.scratch
@@ -476,16 +506,18 @@ impl Dem {
         let half = 0.5 * dt;
         let want_direction = self.features.rolling.tag() == rolling_tag::CONSTANT_TORQUE;
         let p = &mut self.state.particles;
-        self.scratch.spin_direction.resize(p.len(), DVec3::ZERO);
+        self.scratch
+            .kinematics
+            .resize(p.len(), Kinematics::default());
         let build = &self.state.build_positions_m;
         let max_sq = p
             .position_m
             .par_chunks_mut(CHUNK)
             .zip(p.velocity_m_s.par_chunks_mut(CHUNK))
             .zip(p.spin_rad_s.par_chunks_mut(CHUNK))
-            .zip(self.scratch.spin_direction.par_chunks_mut(CHUNK))
+            .zip(self.scratch.kinematics.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, (((x, v), w), dir))| {
+            .map(|(c, (((x, v), w), kin))| {
                 let first = c * CHUNK;
                 let mut max_sq = 0.0f64;
                 for k in 0..x.len() {
@@ -498,9 +530,16 @@ impl Dem {
                     if d > max_sq || d.is_nan() {
                         max_sq = d;
                     }
-                    if want_direction {
-                        dir[k] = spin_direction(w[k]);
-                    }
+                    kin[k] = Kinematics::new(
+                        x[k],
+                        v[k],
+                        w[k],
+                        p.radius_m[i],
+                        p.mass_kg[i],
+                        p.inv_mass_per_kg[i],
+                        p.material[i],
+                        want_direction,
+                    );
                 }
                 max_sq
             })
@@ -568,7 +607,7 @@ impl Dem {
             && s.rebuilds % self.config.resort_every_rebuilds as u64 == 0;
         if resort {
             let n = s.particles.len();
-            let keys: Vec<usize> = s
+            let keys: Vec<u64> = s
                 .particles
                 .position_m
                 .iter()
@@ -619,24 +658,28 @@ impl Dem {
             &old_walls,
             slot_map.as_deref(),
         );
-        // Slots may have been renumbered: refresh the per-slot spin directions.
-        self.scratch
-            .spin_direction
-            .resize(s.particles.len(), DVec3::ZERO);
-        for (d, w) in self
-            .scratch
-            .spin_direction
-            .iter_mut()
-            .zip(&s.particles.spin_rad_s)
-        {
-            *d = spin_direction(*w);
-        }
+        // Slots may have been renumbered: refresh the packed contact data.
+        let with_direction = self.features.rolling.tag() == rolling_tag::CONSTANT_TORQUE;
+        let p = &s.particles;
+        self.scratch.kinematics.clear();
+        self.scratch.kinematics.extend((0..p.len()).map(|i| {
+            Kinematics::new(
+                p.position_m[i],
+                p.velocity_m_s[i],
+                p.spin_rad_s[i],
+                p.radius_m[i],
+                p.mass_kg[i],
+                p.inv_mass_per_kg[i],
+                p.material[i],
+                with_direction,
+            )
+        }));
         s.build_positions_m.clone_from(&s.particles.position_m);
         s.build_bodies.clone_from(bodies);
         s.rebuilds += 1;
-        let n_pairs = s.pairs.len();
-        self.scratch.partner_force_n.resize(n_pairs, DVec3::ZERO);
-        self.scratch.partner_torque_nm.resize(n_pairs, DVec3::ZERO);
+        let n_cross = s.pairs.cross_count();
+        self.scratch.partner_force_n.resize(n_cross, DVec3::ZERO);
+        self.scratch.partner_torque_nm.resize(n_cross, DVec3::ZERO);
         self.scratch
             .wall_wrench
             .resize(s.wall_list.len(), Wrench::default());
@@ -648,6 +691,124 @@ impl Dem {
             let body = self.walls[*w as usize].body;
             impulse[body].add_scaled(&self.scratch.wall_wrench[c], dt);
         }
+    }
+}
+
+/// Factories and outlets.
+impl Dem {
+    /// Adds a particle factory; returns its index. Its first insertion happens at the first
+    /// sub-step starting at or after its start time (see [`crate::factory`]).
+    pub fn add_factory(&mut self, spec: FactorySpec) -> Result<usize, DemError> {
+        spec.validate()?;
+        let Some(material) = self.materials.materials().get(spec.material as usize) else {
+            return Err(DemError::InvalidInput(format!(
+                "factory `{}`: material index {} does not exist",
+                spec.name, spec.material
+            )));
+        };
+        let state = FactoryState::new(&spec, material.density_kg_m3);
+        self.factory_specs.push(spec);
+        self.state.factories.push(state);
+        Ok(self.factory_specs.len() - 1)
+    }
+
+    /// Adds an outlet; returns its index. Outlets are applied at the start of a sub-step every
+    /// [`OUTLET_INTERVAL_STEPS`] sub-steps and whenever a factory inserts, before the factories.
+    pub fn add_outlet(&mut self, spec: OutletSpec) -> Result<usize, DemError> {
+        spec.validate()?;
+        self.outlet_specs.push(spec);
+        self.state.outlets.push(OutletState::default());
+        Ok(self.outlet_specs.len() - 1)
+    }
+
+    /// The factories, in the order added.
+    pub fn factories(&self) -> &[FactorySpec] {
+        &self.factory_specs
+    }
+
+    /// The factories' states (inserted mass and count …), in the order added.
+    pub fn factory_states(&self) -> &[FactoryState] {
+        &self.state.factories
+    }
+
+    /// Mass inserted by each factory so far, kg, in the order added.
+    pub fn inserted_mass_kg(&self) -> Vec<f64> {
+        self.state
+            .factories
+            .iter()
+            .map(|f| f.inserted_kg())
+            .collect()
+    }
+
+    /// The outlets, in the order added.
+    pub fn outlets(&self) -> &[OutletSpec] {
+        &self.outlet_specs
+    }
+
+    /// The outlets' states (removed mass and count), in the order added.
+    pub fn outlet_states(&self) -> &[OutletState] {
+        &self.state.outlets
+    }
+
+    /// Mass removed by each outlet so far, kg, in the order added.
+    pub fn removed_mass_kg(&self) -> Vec<f64> {
+        self.state.outlets.iter().map(|o| o.removed_kg()).collect()
+    }
+
+    /// At the start of a sub-step: when a factory is due, or every [`OUTLET_INTERVAL_STEPS`]
+    /// sub-steps when there are outlets, removes what the outlets hold and then inserts what the
+    /// due factories owe. When particles changed, the neighbour lists are rebuilt at once
+    /// (carrying the contact history), and the new particles start with their weight as the
+    /// force of the first half kick (they touch no particle).
+    fn apply_outlets_and_factories(&mut self) -> Result<(), DemError> {
+        if self.factory_specs.is_empty() && self.outlet_specs.is_empty() {
+            return Ok(());
+        }
+        // Half a step of tolerance so that an insertion time on a step boundary is not
+        // missed by round-off in the accumulated time.
+        let now_s = self.state.time_s + 0.5 * self.config.dt_s;
+        let factory_due = self
+            .factory_specs
+            .iter()
+            .zip(&self.state.factories)
+            .any(|(spec, st)| st.next_time_s(spec).is_some_and(|t| t <= now_s));
+        let outlet_due = !self.outlet_specs.is_empty()
+            && (factory_due || self.state.step % OUTLET_INTERVAL_STEPS == 0);
+        if !factory_due && !outlet_due {
+            return Ok(());
+        }
+        let mut changed = false;
+        if outlet_due {
+            for o in 0..self.outlet_specs.len() {
+                let remove = self.outlet_specs[o].selects(&self.state.particles.position_m);
+                let (count, mass_kg) = self.remove_particles(|i| remove[i]);
+                self.state.outlets[o].record(count, mass_kg);
+                changed |= count > 0;
+            }
+        }
+        if factory_due {
+            for f in 0..self.factory_specs.len() {
+                let new = self.factory_specs[f].insertions(
+                    &mut self.state.factories[f],
+                    now_s,
+                    &self.state.particles.position_m,
+                    &self.state.particles.radius_m,
+                );
+                for p in &new {
+                    self.add_particle(p)?;
+                    let s = &mut self.state.particles;
+                    let i = s.len() - 1;
+                    s.force_n[i] = s.mass_kg[i] * self.config.gravity_m_s2;
+                }
+                changed |= !new.is_empty();
+            }
+        }
+        if changed {
+            self.scratch.bodies_now.clone_from(&self.state.bodies);
+            self.rebuild();
+            self.state.forces_valid = true;
+        }
+        Ok(())
     }
 }
 
@@ -693,8 +854,9 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let s = &mut dem.state;
     let p = &mut s.particles;
     let n = p.len();
-    let n_chunks = n.div_ceil(CHUNK);
-    let chunk_ends = || (0..n_chunks).map(|c| ((c + 1) * CHUNK).min(n));
+    let chunk_len = s.pairs.chunk_len.max(1);
+    let n_chunks = n.div_ceil(chunk_len);
+    let chunk_ends = || (0..n_chunks).map(|c| ((c + 1) * chunk_len).min(n));
     let settings = LoopSettings {
         laws: &dem.materials,
         dt_s: dem.config.dt_s,
@@ -709,24 +871,17 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let mut force = split_at_ends(&mut p.force_n, chunk_ends());
     let mut torque = split_at_ends(&mut p.torque_nm, chunk_ends());
     {
-        let view = ParticleView {
-            position_m: &p.position_m,
-            velocity_m_s: &p.velocity_m_s,
-            spin_rad_s: &p.spin_rad_s,
-            spin_direction: &dem.scratch.spin_direction,
-            radius_m: &p.radius_m,
-            mass_kg: &p.mass_kg,
-            inv_mass_per_kg: &p.inv_mass_per_kg,
-            material: &p.material,
-        };
+        let view = &dem.scratch.kinematics;
         let shear = split_at_ends(&mut pairs.shear_m, pair_ends());
         let rolling: Vec<&mut [DVec3]> = if empty_rolling {
             (0..n_chunks).map(|_| <&mut [DVec3]>::default()).collect()
         } else {
             split_at_ends(&mut pairs.rolling_nm, pair_ends())
         };
-        let pforce = split_at_ends(&mut dem.scratch.partner_force_n, pair_ends());
-        let ptorque = split_at_ends(&mut dem.scratch.partner_torque_nm, pair_ends());
+        let cross_offsets = &pairs.cross_offsets;
+        let cross_ends = || (1..=n_chunks).map(|c| cross_offsets[c] as usize);
+        let pforce = split_at_ends(&mut dem.scratch.partner_force_n, cross_ends());
+        let ptorque = split_at_ends(&mut dem.scratch.partner_torque_nm, cross_ends());
         let chunks: Vec<PairChunk> = force
             .iter_mut()
             .zip(torque.iter_mut())
@@ -736,18 +891,21 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             .zip(ptorque)
             .enumerate()
             .map(|(c, (((((f, t), sh), ro), pf), pt))| PairChunk {
-                first: c * CHUNK,
+                first: c * chunk_len,
                 force_n: f,
                 torque_nm: t,
                 shear_m: sh,
                 rolling_nm: ro,
                 partner_force_n: pf,
                 partner_torque_nm: pt,
+                cross_base: cross_offsets[c] as usize,
             })
             .collect();
-        let partner = &pairs.partner;
+        let (partner, cross_slot) = (&pairs.partner, &pairs.cross_slot);
         chunks.into_par_iter().for_each(|chunk| {
-            owner_pass::<TANGENTIAL, ROLLING, PERIODIC>(&view, &settings, offsets, partner, chunk)
+            owner_pass::<TANGENTIAL, ROLLING, PERIODIC>(
+                view, &settings, offsets, partner, cross_slot, chunk,
+            )
         });
     }
 
@@ -759,21 +917,14 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let wrench = split_at_ends(&mut dem.scratch.wall_wrench, wall_ends());
     let mut velocity = split_at_ends(&mut p.velocity_m_s, chunk_ends());
     let mut spin = split_at_ends(&mut p.spin_rad_s, chunk_ends());
-    let view_static = (
-        &p.position_m,
-        &p.radius_m,
-        &p.mass_kg,
-        &p.inv_mass_per_kg,
-        &p.inv_inertia_per_kg_m2,
-        &p.material,
-    );
+    let kinematics = &dem.scratch.kinematics;
+    let (inv_mass, inv_inertia) = (&p.inv_mass_per_kg, &p.inv_inertia_per_kg_m2);
     let pforce = &dem.scratch.partner_force_n;
     let ptorque = &dem.scratch.partner_torque_nm;
     let rev_offsets = &pairs.reverse_offsets;
-    let rev_pair = &pairs.reverse_pair;
+    let rev_slot = &pairs.reverse_slot;
     let walls = &dem.walls;
     let bodies = &dem.scratch.bodies_now;
-    let spin_dir = &dem.scratch.spin_direction;
     let half = 0.5 * dem.config.dt_s;
     let wall_candidate = &wl.wall;
     force
@@ -785,43 +936,24 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         .zip(wrench)
         .enumerate()
         .for_each(|(c, (((((f, t), v), w), hist), wr))| {
-            let first = c * CHUNK;
+            let first = c * chunk_len;
             let wall_base = wall_offsets[first] as usize;
-            let (pos, rad, mass, inv_mass, inv_inertia, material) = view_static;
             for k in 0..f.len() {
                 let i = first + k;
                 let mut fi = f[k];
                 let mut ti = t[k];
-                for &pair in &rev_pair[rev_offsets[i] as usize..rev_offsets[i + 1] as usize] {
-                    let pair = pair as usize;
-                    fi += pforce[pair];
-                    ti += ptorque[pair];
+                for &slot in &rev_slot[rev_offsets[i] as usize..rev_offsets[i + 1] as usize] {
+                    fi += pforce[slot as usize];
+                    ti += ptorque[slot as usize];
                 }
                 let (w0, w1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
                 if w1 > w0 {
-                    // The wall loop reads velocities, so it sees this particle's current ones.
-                    let vel_i = [v[k]];
-                    let spin_i = [w[k]];
-                    let view = ParticleView {
-                        position_m: &pos[i..=i],
-                        velocity_m_s: &vel_i,
-                        spin_rad_s: &spin_i,
-                        spin_direction: if spin_dir.is_empty() {
-                            &[]
-                        } else {
-                            &spin_dir[i..=i]
-                        },
-                        radius_m: &rad[i..=i],
-                        mass_kg: &mass[i..=i],
-                        inv_mass_per_kg: &inv_mass[i..=i],
-                        material: &material[i..=i],
-                    };
+                    // The packed data holds this step's velocities (the kick comes after).
                     particle_walls::<TANGENTIAL, ROLLING>(
-                        &view,
+                        &kinematics[i],
                         &settings,
                         walls,
                         bodies,
-                        0,
                         &wall_candidate[w0..w1],
                         &mut hist[w0 - wall_base..w1 - wall_base],
                         &mut wr[w0 - wall_base..w1 - wall_base],

@@ -4,6 +4,8 @@
 use std::io::Read;
 use std::time::Instant;
 
+use serde_json::json;
+
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
 use hpgr_dem::wall::Plane;
@@ -57,6 +59,11 @@ pub fn read_bed() -> Result<Vec<BedParticle>> {
 /// The benchmark scene: ore bed, five steel planes, Hertz–Mindlin with constant-torque rolling
 /// friction, dt 2 µs, skin 1.6 mm.
 pub fn build(bed: &[BedParticle]) -> Result<Dem> {
+    build_in_box(bed, 0.1, 0.1)
+}
+
+/// The benchmark scene with side walls at x = ±`half_x_m`, y = ±`half_y_m`.
+pub fn build_in_box(bed: &[BedParticle], half_x_m: f64, half_y_m: f64) -> Result<Dem> {
     let ore = Material {
         name: "ore".into(),
         density_kg_m3: 3011.0,
@@ -94,10 +101,10 @@ pub fn build(bed: &[BedParticle]) -> Result<Dem> {
     };
     let planes = [
         ("floor", DVec3::ZERO, DVec3::Z),
-        ("x-", DVec3::new(-0.1, 0.0, 0.0), DVec3::X),
-        ("x+", DVec3::new(0.1, 0.0, 0.0), DVec3::NEG_X),
-        ("y-", DVec3::new(0.0, -0.1, 0.0), DVec3::Y),
-        ("y+", DVec3::new(0.0, 0.1, 0.0), DVec3::NEG_Y),
+        ("x-", DVec3::new(-half_x_m, 0.0, 0.0), DVec3::X),
+        ("x+", DVec3::new(half_x_m, 0.0, 0.0), DVec3::NEG_X),
+        ("y-", DVec3::new(0.0, -half_y_m, 0.0), DVec3::Y),
+        ("y+", DVec3::new(0.0, half_y_m, 0.0), DVec3::NEG_Y),
     ];
     let walls = planes
         .iter()
@@ -202,4 +209,103 @@ pub fn run_project(bed: &[BedParticle], steps: u64, threads: usize) -> Result<Pr
             rebuilds: dem.rebuild_count(),
         })
     })
+}
+
+/// The equal-physics check of bench/dense-bed/README.md for one project run: the bed barely
+/// moved (mean displacement below 0.1 mm), the walls carry the bed's weight within 3 %, and the
+/// kinetic energy is within a factor of 2 of the peer's (when the peer ran).
+pub fn equal_physics(run: &ProjectRun, peer_kinetic_energy_j: Option<f64>) -> bool {
+    let still = run.mean_displacement_m < 1e-4;
+    let weight = (run.wall_force_over_weight - 1.0).abs() <= 0.03;
+    let energy = peer_kinetic_energy_j.is_none_or(|peer| {
+        let ratio = run.kinetic_energy_j / peer;
+        (0.5..=2.0).contains(&ratio)
+    });
+    still && weight && energy
+}
+
+/// `hpgr bench dense-bed`: the project side with 1 and 2 threads (and the peer with `peer`),
+/// `repeats` times each, interleaved; prints each run, then one JSON line of medians.
+pub fn run_cli(peer: bool, steps: u64, repeats: usize) -> Result<()> {
+    if steps < 2 {
+        bail!("--steps must be at least 2, got {steps}");
+    }
+    let bed = read_bed()?;
+    let mut one = Vec::new();
+    let mut two = Vec::new();
+    let mut peer_runs = Vec::new();
+    for round in 0..repeats.max(1) {
+        for threads in [1, 2] {
+            let run = run_project(&bed, steps, threads)?;
+            eprintln!(
+                "round {round}: project {threads} thread(s): {:.4e} particle-steps/s ({:.2} s, \
+                 {} rebuilds, mean displacement {:.3e} m, walls/weight {:.4}, KE {:.3e} J)",
+                run.particle_steps_per_s(),
+                run.stepping_s,
+                run.rebuilds,
+                run.mean_displacement_m,
+                run.wall_force_over_weight,
+                run.kinetic_energy_j
+            );
+            if threads == 1 {
+                one.push(run)
+            } else {
+                two.push(run)
+            }
+        }
+        if peer {
+            let run = super::liggghts::run(steps)?;
+            eprintln!(
+                "round {round}: liggghts 1 rank: {:.4e} particle-steps/s ({:.2} s, KE {:.3e} J)",
+                run.particle_steps_per_s(),
+                run.loop_time_s,
+                run.kinetic_energy_j
+            );
+            peer_runs.push(run);
+        }
+    }
+    let project1 = median(one.iter().map(ProjectRun::particle_steps_per_s).collect());
+    let project2 = median(two.iter().map(ProjectRun::particle_steps_per_s).collect());
+    let peer_rate = (!peer_runs.is_empty())
+        .then(|| median(peer_runs.iter().map(|r| r.particle_steps_per_s()).collect()));
+    let peer_ke = (!peer_runs.is_empty())
+        .then(|| median(peer_runs.iter().map(|r| r.kinetic_energy_j).collect()));
+    let deterministic = one
+        .iter()
+        .chain(two.iter())
+        .all(|r| r.kinetic_energy_j == one[0].kinetic_energy_j);
+    let physics = one
+        .iter()
+        .chain(two.iter())
+        .all(|r| equal_physics(r, peer_ke));
+    let line = json!({
+        "steps": steps,
+        "particles": one[0].particles,
+        "repeats": repeats.max(1),
+        "project_threads1": project1,
+        "project_threads2": project2,
+        "liggghts_1rank": peer_rate,
+        "ratio_threads1": peer_rate.map(|p| project1 / p),
+        "ratio_threads2": peer_rate.map(|p| project2 / p),
+        "equal_physics": physics,
+        "bit_identical_1_vs_2_threads": deterministic,
+        "project_kinetic_energy_j": one[0].kinetic_energy_j,
+        "liggghts_kinetic_energy_j": peer_ke,
+    });
+    println!("{line}");
+    Ok(())
+}
+
+/// Median of `v` (mean of the middle two for an even count).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }

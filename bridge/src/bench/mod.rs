@@ -2,3 +2,4 @@
 
 pub mod dense_bed;
 pub mod liggghts;
+pub mod scaling;

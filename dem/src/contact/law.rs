@@ -38,8 +38,8 @@ pub fn hertz_mindlin<const TANGENTIAL: bool>(
     let sn = 2.0 * law.e_star_pa * sqrt_rd;
     let vn = relative_velocity_m_s.dot(n);
     // δ̇ = −vn (approach is positive); the damping coefficient is positive for e < 1.
-    let normal_n =
-        (2.0 / 3.0) * sn * overlap_m - law.damping_factor * (sn * mass_eff_kg).sqrt() * vn;
+    let normal_damping = law.damping_factor * (sn * mass_eff_kg).sqrt();
+    let normal_n = (2.0 / 3.0) * sn * overlap_m - normal_damping * vn;
     let mut tangential_n = DVec3::ZERO;
     if TANGENTIAL {
         let vt = relative_velocity_m_s - vn * n;
@@ -54,7 +54,7 @@ pub fn hertz_mindlin<const TANGENTIAL: bool>(
             tangential_n = spring * (limit / spring_sq.sqrt());
             xi = -tangential_n / st;
         } else {
-            tangential_n = spring - law.damping_factor * (st * mass_eff_kg).sqrt() * vt;
+            tangential_n = spring - (normal_damping * law.tangential_damping_ratio) * vt;
         }
         *shear_m = xi;
     }

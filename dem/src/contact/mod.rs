@@ -4,6 +4,8 @@
 //! Verlet list; `walls.rs` the particle–wall loop. Both loops are generic over the scene's
 //! [`Features`] so that a feature the scene does not use costs nothing.
 
+use glam::DVec3;
+
 pub mod law;
 pub mod pairs;
 pub mod walls;
@@ -63,4 +65,59 @@ pub struct Features {
     pub rolling: RollingModel,
     /// Periodic boundary along one axis.
     pub periodic: bool,
+}
+
+/// What the contact loops read of one particle, packed into two cache lines so that a partner
+/// costs two line fetches, not one per array. Refreshed from the particle arrays after every
+/// drift and every slot renumbering.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(64))]
+pub struct Kinematics {
+    /// Centre position, m.
+    pub position_m: DVec3,
+    /// Radius, m.
+    pub radius_m: f64,
+    /// Velocity, m/s.
+    pub velocity_m_s: DVec3,
+    /// 1 / mass, 1/kg.
+    pub inv_mass_per_kg: f64,
+    /// Angular velocity, rad/s.
+    pub spin_rad_s: DVec3,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Unit vector along the spin (zero without spin), for the constant-torque rolling model.
+    pub spin_direction: DVec3,
+    /// Material index.
+    pub material: u16,
+}
+
+impl Kinematics {
+    /// The packed data of a particle; `spin_direction` is left zero unless `with_direction`.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        position_m: DVec3,
+        velocity_m_s: DVec3,
+        spin_rad_s: DVec3,
+        radius_m: f64,
+        mass_kg: f64,
+        inv_mass_per_kg: f64,
+        material: u16,
+        with_direction: bool,
+    ) -> Self {
+        Self {
+            position_m,
+            radius_m,
+            velocity_m_s,
+            inv_mass_per_kg,
+            spin_rad_s,
+            mass_kg,
+            spin_direction: if with_direction {
+                law::spin_direction(spin_rad_s)
+            } else {
+                DVec3::ZERO
+            },
+            material,
+        }
+    }
 }

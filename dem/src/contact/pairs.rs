@@ -1,37 +1,18 @@
 //! The particle–particle loop over the Verlet list.
 //!
-//! Pass one, per owner particle: every listed pair's force; the owner side is summed at once,
-//! the partner side is stored per pair. Pass two (in `solver`) gathers the stored partner sides
-//! through the reverse list, in pair order. No particle is written by two threads and every
-//! sum has a fixed order, so results do not depend on the thread count.
+//! Pass one, per chunk of owner particles: every listed pair's force; the owner side and the
+//! partner side of a pair inside the chunk are summed in place, the partner side of a pair
+//! reaching into another chunk is stored per pair. Pass two (in `solver`) gathers the stored
+//! partner sides through the reverse list, in pair order. Chunks depend on the particle count
+//! only, no particle is written by two threads and every sum has a fixed order, so results do
+//! not depend on the thread count.
 
 use glam::DVec3;
 
 use super::law::{epsd_torque, hertz_mindlin};
-use super::rolling_tag;
+use super::{rolling_tag, Kinematics};
 use crate::material::MaterialTable;
 use crate::neighbor::Periodic;
-
-/// Read-only particle data the contact loops need, by slot.
-#[derive(Clone, Copy)]
-pub struct ParticleView<'a> {
-    /// Centre positions, m.
-    pub position_m: &'a [DVec3],
-    /// Velocities, m/s.
-    pub velocity_m_s: &'a [DVec3],
-    /// Angular velocities, rad/s.
-    pub spin_rad_s: &'a [DVec3],
-    /// Unit spin directions (constant-torque rolling model only; else empty).
-    pub spin_direction: &'a [DVec3],
-    /// Radii, m.
-    pub radius_m: &'a [f64],
-    /// Masses, kg.
-    pub mass_kg: &'a [f64],
-    /// Inverse masses, 1/kg.
-    pub inv_mass_per_kg: &'a [f64],
-    /// Material indices.
-    pub material: &'a [u16],
-}
 
 /// Settings of the contact loops for one force evaluation.
 #[derive(Clone, Copy)]
@@ -52,51 +33,58 @@ pub struct LoopSettings<'a> {
 pub struct PairChunk<'a> {
     /// Slot of the chunk's first owner.
     pub first: usize,
-    /// Force on each owner (written: gravity plus owner sides), N.
+    /// Force on each particle of the chunk (written: gravity plus the pairs inside the chunk), N.
     pub force_n: &'a mut [DVec3],
-    /// Torque on each owner (written), N·m.
+    /// Torque on each particle of the chunk (written), N·m.
     pub torque_nm: &'a mut [DVec3],
     /// Tangential history of the chunk's pairs.
     pub shear_m: &'a mut [DVec3],
     /// EPSD history of the chunk's pairs (empty unless EPSD).
     pub rolling_nm: &'a mut [DVec3],
-    /// Force on the partner of each pair (written), N.
+    /// The chunk's partner-buffer segment: force on the partner of each crossing pair (written), N.
     pub partner_force_n: &'a mut [DVec3],
-    /// Torque on the partner of each pair (written), N·m.
+    /// The chunk's partner-buffer segment: torque on the partner of each crossing pair, N·m.
     pub partner_torque_nm: &'a mut [DVec3],
+    /// First partner-buffer slot of the segment.
+    pub cross_base: usize,
 }
 
 /// Pass one over the owners of `chunk`; `offsets`/`partner` are the pair list's CSR.
 #[inline(never)]
 pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(
-    p: &ParticleView,
+    p: &[Kinematics],
     s: &LoopSettings,
     offsets: &[u32],
     partner: &[u32],
+    cross_slot: &[u32],
     chunk: PairChunk,
 ) {
     let pair_base = offsets[chunk.first] as usize;
     let dt = s.dt_s;
-    for local in 0..chunk.force_n.len() {
+    let len = chunk.force_n.len();
+    for local in 0..len {
+        chunk.force_n[local] = p[chunk.first + local].mass_kg * s.gravity_m_s2;
+        chunk.torque_nm[local] = DVec3::ZERO;
+    }
+    chunk.partner_force_n.fill(DVec3::ZERO);
+    chunk.partner_torque_nm.fill(DVec3::ZERO);
+    for local in 0..len {
         let i = chunk.first + local;
-        let xi = p.position_m[i];
-        let vi = p.velocity_m_s[i];
-        let wi = p.spin_rad_s[i];
-        let ri = p.radius_m[i];
-        let inv_mi = p.inv_mass_per_kg[i];
-        let mat_i = p.material[i];
-        let mut force = p.mass_kg[i] * s.gravity_m_s2;
+        let pi = &p[i];
+        let (xi, vi, wi, ri) = (pi.position_m, pi.velocity_m_s, pi.spin_rad_s, pi.radius_m);
+        let mut force = DVec3::ZERO;
         let mut torque = DVec3::ZERO;
         for k in offsets[i] as usize..offsets[i + 1] as usize {
             let kl = k - pair_base;
             let j = partner[k] as usize;
-            let mut d = xi - p.position_m[j];
+            let pj = &p[j];
+            let mut d = xi - pj.position_m;
             if PERIODIC {
                 if let Some(pb) = s.periodic {
                     d = pb.minimum_image(d);
                 }
             }
-            let rj = p.radius_m[j];
+            let rj = pj.radius_m;
             let rsum = ri + rj;
             let dist_sq = d.length_squared();
             if dist_sq >= rsum * rsum {
@@ -104,8 +92,6 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
                 if ROLLING == rolling_tag::EPSD {
                     chunk.rolling_nm[kl] = DVec3::ZERO;
                 }
-                chunk.partner_force_n[kl] = DVec3::ZERO;
-                chunk.partner_torque_nm[kl] = DVec3::ZERO;
                 continue;
             }
             let dist = dist_sq.sqrt();
@@ -114,10 +100,10 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             let lever_i = ri - 0.5 * overlap;
             let lever_j = rj - 0.5 * overlap;
             let radius_eff = ri * rj / rsum;
-            let mass_eff = 1.0 / (inv_mi + p.inv_mass_per_kg[j]);
-            let wj = p.spin_rad_s[j];
-            let v_rel = vi - p.velocity_m_s[j] - (lever_i * wi + lever_j * wj).cross(n);
-            let law = s.laws.law(mat_i, p.material[j]);
+            let mass_eff = 1.0 / (pi.inv_mass_per_kg + pj.inv_mass_per_kg);
+            let wj = pj.spin_rad_s;
+            let v_rel = vi - pj.velocity_m_s - (lever_i * wi + lever_j * wj).cross(n);
+            let law = s.laws.law(pi.material, pj.material);
             let c = hertz_mindlin::<TANGENTIAL>(
                 law,
                 n,
@@ -138,11 +124,11 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             }
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
                 let m = law.rolling_friction * c.normal_n.abs();
-                torque_i -= (m * lever_i) * p.spin_direction[i];
-                torque_j -= (m * lever_j) * p.spin_direction[j];
+                torque_i -= (m * lever_i) * pi.spin_direction;
+                torque_j -= (m * lever_j) * pj.spin_direction;
             } else if ROLLING == rolling_tag::EPSD {
-                let inertia_i = 1.4 * p.mass_kg[i] * ri * ri;
-                let inertia_j = 1.4 * p.mass_kg[j] * rj * rj;
+                let inertia_i = 1.4 * pi.mass_kg * ri * ri;
+                let inertia_j = 1.4 * pj.mass_kg * rj * rj;
                 let m = epsd_torque(
                     law,
                     s.rolling_damping_ratio,
@@ -159,10 +145,17 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             }
             force += f;
             torque += torque_i;
-            chunk.partner_force_n[kl] = -f;
-            chunk.partner_torque_nm[kl] = torque_j;
+            let j_local = j.wrapping_sub(chunk.first);
+            if j_local < len {
+                chunk.force_n[j_local] -= f;
+                chunk.torque_nm[j_local] += torque_j;
+            } else {
+                let slot = cross_slot[k] as usize - chunk.cross_base;
+                chunk.partner_force_n[slot] = -f;
+                chunk.partner_torque_nm[slot] = torque_j;
+            }
         }
-        chunk.force_n[local] = force;
-        chunk.torque_nm[local] = torque;
+        chunk.force_n[local] += force;
+        chunk.torque_nm[local] += torque;
     }
 }

@@ -3,35 +3,36 @@
 use glam::DVec3;
 
 use super::law::{epsd_torque, hertz_mindlin};
-use super::pairs::{LoopSettings, ParticleView};
-use super::rolling_tag;
+use super::pairs::LoopSettings;
+use super::{rolling_tag, Kinematics};
 use crate::body::{BodyState, Wrench};
 use crate::neighbor::WallHistory;
 use crate::wall::Touches;
 use crate::Wall;
 
-/// Adds the wall contacts of particle `i` to `force`/`torque`, updates each candidate's history
+/// Adds the wall contacts of particle `pi` to `force`/`torque`, updates each candidate's history
 /// and writes the wrench each candidate puts on its wall's body (force, torque about the body
 /// origin, rolling torque separately).
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
-    p: &ParticleView,
+    pi: &Kinematics,
     s: &LoopSettings,
     walls: &[Wall],
     bodies: &[BodyState],
-    i: usize,
     candidate_wall: &[u32],
     history: &mut [WallHistory],
     wrench_out: &mut [Wrench],
     force: &mut DVec3,
     torque: &mut DVec3,
 ) {
-    let xi = p.position_m[i];
-    let vi = p.velocity_m_s[i];
-    let wi = p.spin_rad_s[i];
-    let ri = p.radius_m[i];
-    let mi = p.mass_kg[i];
+    let (xi, vi, wi, ri, mi) = (
+        pi.position_m,
+        pi.velocity_m_s,
+        pi.spin_rad_s,
+        pi.radius_m,
+        pi.mass_kg,
+    );
     let mut touches = Touches::new();
     for (c, &w) in candidate_wall.iter().enumerate() {
         let wall = &walls[w as usize];
@@ -39,6 +40,8 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
         touches.clear();
         wall.shape.touches(body.to_local(xi), ri, &mut touches);
         let old = history[c];
+        // Old entries already taken over by a touch on another element (bit k: entry k).
+        let mut taken = 0u32;
         let mut new = WallHistory::default();
         let mut wrench = Wrench::default();
         for t in touches.as_slice() {
@@ -46,15 +49,15 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
             let point = body.to_world(t.point);
             let lever = ri - t.overlap_m;
             let v_rel = vi - lever * wi.cross(n) - body.point_velocity(point);
-            let law = s.laws.law(p.material[i], wall.material);
-            let (mut shear, mut rolling) = old.find(t.element);
+            let law = s.laws.law(pi.material, wall.material);
+            let (mut shear, mut rolling) = history_of(&old, t.element, &touches, &mut taken);
             let cf =
                 hertz_mindlin::<TANGENTIAL>(law, n, t.overlap_m, ri, mi, v_rel, s.dt_s, &mut shear);
             let f = cf.normal_n * n + cf.tangential_n;
             let mut rolling_torque = DVec3::ZERO;
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
                 rolling_torque =
-                    -(law.rolling_friction * cf.normal_n.abs() * lever) * p.spin_direction[i];
+                    -(law.rolling_friction * cf.normal_n.abs() * lever) * pi.spin_direction;
             } else if ROLLING == rolling_tag::EPSD {
                 rolling_torque = epsd_torque(
                     law,
@@ -84,5 +87,27 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
         }
         history[c] = new;
         wrench_out[c] = wrench;
+    }
+}
+
+/// The (shear, rolling) history of the touch on `element`. A touch on an element that had no
+/// history takes over that of an element touched at the last step and not at this one (each
+/// old entry at most once, in order): the contact has moved across the edge between two
+/// elements, e.g. from one triangle of a mesh to its neighbour, and keeps its tangential and
+/// rolling springs as on the analytic surface (the law projects the spring onto the new
+/// tangent plane).
+#[inline]
+fn history_of(old: &WallHistory, element: u32, now: &Touches, taken: &mut u32) -> (DVec3, DVec3) {
+    let entries = 0..old.len as usize;
+    if let Some(k) = entries.clone().find(|&k| old.element[k] == element) {
+        return (old.shear_m[k], old.rolling_nm[k]);
+    }
+    let left = |k: usize| !now.as_slice().iter().any(|t| t.element == old.element[k]);
+    match entries.into_iter().find(|&k| *taken & (1 << k) == 0 && left(k)) {
+        Some(k) => {
+            *taken |= 1 << k;
+            (old.shear_m[k], old.rolling_nm[k])
+        }
+        None => (DVec3::ZERO, DVec3::ZERO),
     }
 }

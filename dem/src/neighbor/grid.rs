@@ -212,16 +212,31 @@ impl MultiGrid {
         }
     }
 
-    /// Linear index of the level-0 cell holding `position_m` (the key of the spatial re-sort).
-    pub fn sort_key(&self, position_m: DVec3) -> usize {
+    /// Morton (Z-order) index of the level-0 cell holding `position_m`: the key of the spatial
+    /// re-sort. Z-order keeps neighbours close in slot order in all three directions, so most
+    /// pairs fall inside one force chunk.
+    pub fn sort_key(&self, position_m: DVec3) -> u64 {
         match self.levels.first() {
             Some(level) => {
                 let c = level.cell_coords(position_m);
-                level.cell_index([c[0] as usize, c[1] as usize, c[2] as usize])
+                spread_bits(c[0] as u64)
+                    | spread_bits(c[1] as u64) << 1
+                    | spread_bits(c[2] as u64) << 2
             }
             None => 0,
         }
     }
+}
+
+/// The low 21 bits of `v` spread to every third bit.
+fn spread_bits(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | x << 32) & 0x1f00000000ffff;
+    x = (x | x << 16) & 0x1f0000ff0000ff;
+    x = (x | x << 8) & 0x100f00f00f00f00f;
+    x = (x | x << 4) & 0x10c30c30c30c30c3;
+    x = (x | x << 2) & 0x1249249249249249;
+    x
 }
 
 #[inline(always)]
@@ -232,6 +247,12 @@ fn wrap_index(c: isize, d: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spread_bits_interleaves() {
+        assert_eq!(spread_bits(0b1011), 0b001_000_001_001);
+        assert_eq!(spread_bits(1 << 20), 1 << 60);
+    }
 
     /// Every pair closer than r_i + r_j + skin is visited exactly once, for a wide size range.
     fn check_against_brute_force(periodic: Option<Periodic>) {

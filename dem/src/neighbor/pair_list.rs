@@ -2,8 +2,11 @@
 //! history (tangential displacement, rolling spring torque) kept across rebuilds.
 //!
 //! Storage is CSR by owner: the pairs owned by slot i are `offsets[i]..offsets[i + 1]`, each
-//! naming its `partner`. A reverse CSR lists, per slot, the pairs where it is the partner, in
-//! increasing pair order, so the partner side of every force is gathered in a fixed order.
+//! naming its `partner`. The force loop works on chunks of owners; a pair whose partner lies in
+//! another chunk (a *crossing* pair) writes the partner's side into a slot of the partner
+//! buffer. Each chunk's slots form one segment, ordered by partner, and a reverse CSR lists per
+//! particle the slots it collects, so the partner sides are gathered in a fixed order and read
+//! as a few sequential streams.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -13,12 +16,24 @@ use super::{MultiGrid, Periodic};
 /// Slot map entry of a particle that did not exist at the previous build.
 pub const NEW_SLOT: u32 = u32::MAX;
 
-/// Particles per parallel work item (independent of the thread count, so results are too).
+/// `cross_slot` of a pair whose partner is in the owner's chunk.
+pub const IN_CHUNK: u32 = u32::MAX;
+
+/// Particles per parallel work item of the neighbour build and the integrator.
 pub const CHUNK: usize = 256;
+
+/// Particles per work item of the force loop, from the particle count alone (never the thread
+/// count, so results do not depend on it). Pairs inside one chunk are summed in place; only
+/// pairs between chunks go through the per-pair partner store, so chunks are large.
+pub fn force_chunk_len(particles: usize) -> usize {
+    (particles / 16).clamp(512, 8192)
+}
 
 /// The pair list with its contact history.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
+    /// Force-loop chunk length the reverse list was built for ([`force_chunk_len`]).
+    pub chunk_len: usize,
     /// CSR offsets by owner slot (len = particles + 1).
     pub offsets: Vec<u32>,
     /// Partner slot of each pair.
@@ -27,10 +42,14 @@ pub struct PairList {
     pub shear_m: Vec<DVec3>,
     /// EPSD rolling spring torque on the owner, N·m (empty unless the EPSD model is on).
     pub rolling_nm: Vec<DVec3>,
-    /// Reverse CSR offsets by partner slot.
+    /// Partner-buffer slot of each crossing pair ([`IN_CHUNK`] for the others).
+    pub cross_slot: Vec<u32>,
+    /// Partner-buffer segment of each force chunk (len = chunks + 1).
+    pub cross_offsets: Vec<u32>,
+    /// Reverse CSR offsets by particle slot into `reverse_slot`.
     pub reverse_offsets: Vec<u32>,
-    /// Pair indices of each partner slot, increasing.
-    pub reverse_pair: Vec<u32>,
+    /// Partner-buffer slots each particle collects, increasing.
+    pub reverse_slot: Vec<u32>,
 }
 
 impl PairList {
@@ -106,13 +125,15 @@ impl PairList {
             .collect();
 
         let total: usize = chunks.iter().map(|c| c.partner.len()).sum();
+        let chunk_len = force_chunk_len(n);
         let mut list = PairList {
+            chunk_len,
             offsets: Vec::with_capacity(n + 1),
             partner: Vec::with_capacity(total),
             shear_m: Vec::with_capacity(total),
             rolling_nm: Vec::with_capacity(if with_rolling_history { total } else { 0 }),
             reverse_offsets: vec![0; n + 1],
-            reverse_pair: vec![0; total],
+            ..PairList::default()
         };
         list.offsets.push(0);
         for c in chunks {
@@ -125,18 +146,49 @@ impl PairList {
             list.shear_m.extend_from_slice(&c.shear);
             list.rolling_nm.extend_from_slice(&c.rolling);
         }
-        for &q in &list.partner {
-            list.reverse_offsets[q as usize + 1] += 1;
+        list.assign_cross_slots(n);
+        list
+    }
+
+    /// Numbers the crossing pairs of each chunk, by partner then pair, and builds the reverse
+    /// CSR over those slots.
+    fn assign_cross_slots(&mut self, n: usize) {
+        let chunk_len = self.chunk_len;
+        let n_chunks = n.div_ceil(chunk_len);
+        self.cross_slot = vec![IN_CHUNK; self.partner.len()];
+        self.cross_offsets = vec![0; n_chunks + 1];
+        let mut slot_partner = Vec::new();
+        for c in 0..n_chunks {
+            let first = self.offsets[c * chunk_len] as usize;
+            let end = self.offsets[((c + 1) * chunk_len).min(n)] as usize;
+            let mut crossing: Vec<u32> = (first..end)
+                .filter(|&k| self.partner[k] as usize / chunk_len != c)
+                .map(|k| k as u32)
+                .collect();
+            crossing.sort_unstable_by_key(|&k| (self.partner[k as usize], k));
+            for k in crossing {
+                self.cross_slot[k as usize] = slot_partner.len() as u32;
+                slot_partner.push(self.partner[k as usize]);
+            }
+            self.cross_offsets[c + 1] = slot_partner.len() as u32;
+        }
+        for &q in &slot_partner {
+            self.reverse_offsets[q as usize + 1] += 1;
         }
         for i in 0..n {
-            list.reverse_offsets[i + 1] += list.reverse_offsets[i];
+            self.reverse_offsets[i + 1] += self.reverse_offsets[i];
         }
-        let mut fill = list.reverse_offsets.clone();
-        for (k, &q) in list.partner.iter().enumerate() {
-            list.reverse_pair[fill[q as usize] as usize] = k as u32;
+        let mut fill = self.reverse_offsets.clone();
+        self.reverse_slot = vec![0; slot_partner.len()];
+        for (slot, &q) in slot_partner.iter().enumerate() {
+            self.reverse_slot[fill[q as usize] as usize] = slot as u32;
             fill[q as usize] += 1;
         }
-        list
+    }
+
+    /// Number of partner-buffer slots (crossing pairs).
+    pub fn cross_count(&self) -> usize {
+        self.reverse_slot.len()
     }
 
     /// History of the pair (p, q) (current slots) in this (older) list: (shear, rolling), zero

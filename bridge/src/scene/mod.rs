@@ -1,0 +1,129 @@
+//! Scenes: the TOML files that describe a run (README.md, "Scene format", documents every key).
+//!
+//! [`Scene::load`] reads and parses a file (an unknown key or a bad value is an error naming
+//! its path and the file); [`Scene::build`] resolves names and files, checks the values and
+//! makes the DEM solver.
+
+mod build;
+pub mod particle_csv;
+pub mod schema;
+
+use std::path::{Path, PathBuf};
+
+pub use build::BuiltScene;
+pub use schema::SceneFile;
+
+/// Name of the implicit fixed body that walls belong to by default.
+pub const FRAME_BODY: &str = "frame";
+
+/// Why a scene could not be read or built. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The scene file could not be read.
+    #[error("cannot read scene file `{}`: {source}", path.display())]
+    Read {
+        /// The scene file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, or a key is unknown or has a value of the wrong type.
+    #[error("{file}: {}{message}{}",
+        if key.is_empty() { String::new() } else { format!("{key}: ") },
+        location.map(|(l, c)| format!(" (line {l}, column {c})")).unwrap_or_default())]
+    Syntax {
+        /// The scene file, as given.
+        file: String,
+        /// Path of the offending key (`walls[2].plane.normal`); empty when not known.
+        key: String,
+        /// What is wrong.
+        message: String,
+        /// Line and column (1-based) in the file, when known.
+        location: Option<(usize, usize)>,
+    },
+    /// A value is out of range, a name is not defined, a referenced file is missing or bad.
+    #[error("{file}: {key}: {message}")]
+    Invalid {
+        /// The scene file, as given.
+        file: String,
+        /// Path of the key the problem is about.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl SceneError {
+    /// The key path the error is about (empty when not known).
+    pub fn key(&self) -> &str {
+        match self {
+            SceneError::Read { .. } => "",
+            SceneError::Syntax { key, .. } | SceneError::Invalid { key, .. } => key,
+        }
+    }
+}
+
+/// A parsed scene file and where it lives (files it names are relative to its folder).
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The scene file as given.
+    pub path: PathBuf,
+    /// Its contents.
+    pub file: SceneFile,
+}
+
+impl Scene {
+    /// Reads and parses the scene file at `path`.
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses scene text; `path` names it in errors and anchors its relative file names.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
+        let name = path.display().to_string();
+        let syntax = |key: String, e: toml::de::Error| SceneError::Syntax {
+            file: name.clone(),
+            key,
+            message: e.message().trim_end().to_string(),
+            location: e.span().map(|s| line_column(text, s.start)),
+        };
+        let de = toml::Deserializer::parse(text).map_err(|e| syntax(String::new(), e))?;
+        let file: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            let key = if key == "." { String::new() } else { key };
+            syntax(key, e.into_inner())
+        })?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+        })
+    }
+
+    /// A file named by the scene: relative names are relative to the scene file's folder.
+    pub fn resolve(&self, file: &str) -> PathBuf {
+        let p = Path::new(file);
+        if p.is_absolute() {
+            return p.to_path_buf();
+        }
+        match self.path.parent() {
+            Some(dir) if !dir.as_os_str().is_empty() => dir.join(p),
+            _ => p.to_path_buf(),
+        }
+    }
+}
+
+/// Line and column (1-based, columns in characters) of byte offset `at` in `text`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = text.get(..at).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,439 @@
+//! The scene file as written: serde structures of the TOML, one per table. Every key carries
+//! its unit; README.md ("Scene format") documents each key, its unit and its default.
+//!
+//! A choice between alternatives is a choice of sub-table (`plane = { … }` or `roll = { … }`
+//! in a wall, `box = { … }` or `cylinder = { … }` in a region), so that unknown keys are
+//! reported with their full path.
+
+use serde::Deserialize;
+
+/// A 3-vector of the scene file, [x, y, z].
+pub type Vec3 = [f64; 3];
+
+/// The whole scene file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    /// Run settings.
+    pub simulation: SimulationSection,
+    /// Materials.
+    #[serde(default)]
+    pub materials: Vec<MaterialEntry>,
+    /// Contact coefficients of every pair of materials.
+    #[serde(default)]
+    pub interactions: Vec<InteractionEntry>,
+    /// Bodies (besides the implicit `frame`).
+    #[serde(default)]
+    pub bodies: Vec<BodyEntry>,
+    /// Walls.
+    #[serde(default)]
+    pub walls: Vec<WallEntry>,
+    /// Particles given one by one.
+    #[serde(default)]
+    pub particles: Vec<ParticleEntry>,
+    /// Particles read from CSV files.
+    #[serde(default)]
+    pub particle_files: Vec<ParticleFileEntry>,
+    /// Particle factories.
+    #[serde(default)]
+    pub factories: Vec<FactoryEntry>,
+    /// Outlets.
+    #[serde(default)]
+    pub outlets: Vec<OutletEntry>,
+}
+
+/// `[simulation]`: the run settings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSection {
+    /// Simulated time of a run, s.
+    pub duration_s: f64,
+    /// Time step, s (exactly one of `dt_s` and `dt_fraction`).
+    pub dt_s: Option<f64>,
+    /// Time step as a fraction of the smallest particle's Rayleigh time.
+    pub dt_fraction: Option<f64>,
+    /// Verlet skin, m (default: 0.2 × the smallest particle diameter of the scene).
+    pub skin_m: Option<f64>,
+    /// Gravitational acceleration, m/s².
+    #[serde(default = "default_gravity")]
+    pub gravity_m_per_s2: Vec3,
+    /// Rolling-resistance model.
+    #[serde(default)]
+    pub rolling: RollingEntry,
+    /// Viscous damping ratio of the EPSD rolling model (only with `rolling = "epsd"`).
+    pub epsd_damping_ratio: Option<f64>,
+    /// Periodic boundary along one axis.
+    pub periodic: Option<PeriodicEntry>,
+    /// Spatial re-sort of the particles every this many neighbour rebuilds (0: never).
+    #[serde(default = "default_resort")]
+    pub resort_every_rebuilds: u32,
+    /// Base seed: factory k without its own seed uses `seed + k`.
+    #[serde(default)]
+    pub seed: u64,
+    /// Steps per progress update (and per `advance` call of a run).
+    #[serde(default = "default_progress_interval")]
+    pub progress_interval_steps: u64,
+}
+
+fn default_gravity() -> Vec3 {
+    [0.0, 0.0, -9.81]
+}
+
+fn default_resort() -> u32 {
+    20
+}
+
+fn default_progress_interval() -> u64 {
+    500
+}
+
+/// `rolling`: the rolling-resistance model.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RollingEntry {
+    /// No rolling resistance.
+    #[default]
+    None,
+    /// Constant torque μr |Fn| R against the spin (EDEM standard, LIGGGHTS `cdt`).
+    ConstantTorque,
+    /// Elastic–plastic spring–dashpot (LIGGGHTS `epsd2`-like, type C).
+    Epsd,
+}
+
+/// `[simulation.periodic]`: a periodic boundary.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicEntry {
+    /// Axis: `"x"`, `"y"` or `"z"`.
+    pub axis: AxisEntry,
+    /// Lower bound, m.
+    pub min_m: f64,
+    /// Upper bound, m.
+    pub max_m: f64,
+}
+
+/// A coordinate axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AxisEntry {
+    /// x.
+    X,
+    /// y.
+    Y,
+    /// z.
+    Z,
+}
+
+/// `[[materials]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialEntry {
+    /// Name, referred to by walls, particles, factories and interactions.
+    pub name: String,
+    /// Density, kg/m³.
+    pub density_kg_per_m3: f64,
+    /// Young's modulus, Pa.
+    pub youngs_modulus_pa: f64,
+    /// Poisson's ratio.
+    pub poisson_ratio: f64,
+}
+
+/// `[[interactions]]`: the contact coefficients of one pair of materials.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InteractionEntry {
+    /// The two material names (the same name twice for a material with itself).
+    pub materials: [String; 2],
+    /// Coefficient of restitution, in (0, 1].
+    pub restitution: f64,
+    /// Coulomb friction coefficient, ≥ 0.
+    pub friction: f64,
+    /// Rolling friction coefficient, ≥ 0.
+    #[serde(default)]
+    pub rolling_friction: f64,
+}
+
+/// `[[bodies]]`: a rigid frame carrying walls, with a prescribed constant velocity.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyEntry {
+    /// Name, referred to by walls (`frame` is reserved for the implicit fixed body).
+    pub name: String,
+    /// Position of the body origin at t = 0, m.
+    #[serde(default)]
+    pub position_m: Vec3,
+    /// Orientation at t = 0 as a rotation vector (axis × angle), rad.
+    pub rotation_vector_rad: Option<Vec3>,
+    /// Orientation at t = 0: rotation axis (with `angle_deg`).
+    pub axis: Option<Vec3>,
+    /// Orientation at t = 0: rotation angle about `axis`, degrees.
+    pub angle_deg: Option<f64>,
+    /// Prescribed velocity of the origin, m/s.
+    #[serde(default)]
+    pub velocity_m_per_s: Vec3,
+    /// Prescribed angular velocity, rad/s (world frame).
+    #[serde(default)]
+    pub angular_velocity_rad_per_s: Vec3,
+}
+
+/// `[[walls]]`: a surface attached to a body. Exactly one of the shape tables is given.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallEntry {
+    /// Name used in reports and errors.
+    pub name: String,
+    /// Body the wall is attached to (its local frame is the shape's frame).
+    #[serde(default = "default_body")]
+    pub body: String,
+    /// Material name.
+    pub material: String,
+    /// An infinite plane.
+    pub plane: Option<PlaneEntry>,
+    /// A finite convex polygon.
+    pub polygon: Option<PolygonEntry>,
+    /// A roll: surface of revolution about the local y axis.
+    pub roll: Option<RollEntry>,
+    /// A flange: annulus normal to the local y axis.
+    pub flange: Option<FlangeEntry>,
+    /// A triangle mesh from an STL file.
+    pub mesh: Option<MeshEntry>,
+}
+
+fn default_body() -> String {
+    super::FRAME_BODY.to_string()
+}
+
+/// `plane = { … }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneEntry {
+    /// A point of the plane, m (local frame).
+    pub point_m: Vec3,
+    /// Normal (any length; both sides touch).
+    pub normal: Vec3,
+}
+
+/// `polygon = { … }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolygonEntry {
+    /// Vertices in order around the polygon (coplanar, convex, at least 3), m (local frame).
+    pub vertices_m: Vec<Vec3>,
+}
+
+/// `roll = { … }`: a plain cylinder (`radius_m`, `y_min_m`, `y_max_m`) or a radius profile.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RollEntry {
+    /// Radius of a cylindrical roll, m (with `y_min_m` and `y_max_m`).
+    pub radius_m: Option<f64>,
+    /// Lower end of a cylindrical roll on the local y axis, m.
+    pub y_min_m: Option<f64>,
+    /// Upper end of a cylindrical roll on the local y axis, m.
+    pub y_max_m: Option<f64>,
+    /// Radius profile: `[y_m, radius_m]` points with increasing y, m (instead of the three
+    /// keys above).
+    pub profile_m: Option<Vec<[f64; 2]>>,
+    /// Studs on the surface.
+    pub studs: Option<StudsEntry>,
+}
+
+/// `studs = { … }` of a roll: diameter, height and either an area fraction or a lattice.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudsEntry {
+    /// Stud diameter, m.
+    pub diameter_m: f64,
+    /// Height above the roll surface, m.
+    pub height_m: f64,
+    /// Fraction of the roll surface covered by stud footprints, in (0, π/4].
+    pub area_fraction: Option<f64>,
+    /// An explicit lattice (instead of `area_fraction`).
+    pub lattice: Option<LatticeEntry>,
+}
+
+/// `lattice = { … }` of studs.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatticeEntry {
+    /// Studs per row around the roll.
+    pub n_around: u32,
+    /// Number of rows.
+    pub n_rows: u32,
+    /// Axial distance between rows, m.
+    pub axial_pitch_m: f64,
+    /// Local y of the first row, m.
+    pub first_row_y_m: f64,
+    /// Odd rows shifted by half a step around the roll.
+    #[serde(default)]
+    pub staggered: bool,
+}
+
+/// `flange = { … }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlangeEntry {
+    /// Local y of the annulus plane, m.
+    pub y_m: f64,
+    /// Inner radius, m (0 for a full disc).
+    pub inner_radius_m: f64,
+    /// Outer radius, m.
+    pub outer_radius_m: f64,
+}
+
+/// `mesh = { … }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshEntry {
+    /// STL file (binary or ASCII), relative to the scene file.
+    pub file: String,
+    /// Metres per file unit (0.001 for a file in mm).
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// Added to every scaled vertex, m (local frame).
+    #[serde(default)]
+    pub offset_m: Vec3,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `[[particles]]`: one sphere.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleEntry {
+    /// Radius, m (exactly one of `radius_m` and `diameter_m`).
+    pub radius_m: Option<f64>,
+    /// Diameter, m.
+    pub diameter_m: Option<f64>,
+    /// Material name.
+    pub material: String,
+    /// Centre, m.
+    pub position_m: Vec3,
+    /// Velocity, m/s.
+    #[serde(default)]
+    pub velocity_m_per_s: Vec3,
+    /// Angular velocity, rad/s.
+    #[serde(default)]
+    pub spin_rad_per_s: Vec3,
+}
+
+/// `[[particle_files]]`: spheres from a CSV file (layout in README.md and `particle_csv`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleFileEntry {
+    /// CSV file (`.csv`, or gzip-compressed `.csv.gz`), relative to the scene file.
+    pub file: String,
+    /// Material name of every particle of the file.
+    pub material: String,
+    /// Added to every position, m.
+    #[serde(default)]
+    pub offset_m: Vec3,
+}
+
+/// `[[factories]]`: a particle factory.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FactoryEntry {
+    /// Name used in reports and errors.
+    pub name: String,
+    /// Material name of the particles.
+    pub material: String,
+    /// Region the particles are inserted in.
+    pub region: RegionEntry,
+    /// A single diameter, m (or `sizes`).
+    pub diameter_m: Option<f64>,
+    /// Size classes (or `diameter_m`).
+    pub sizes: Option<Vec<SizeClassEntry>>,
+    /// What the fractions of `sizes` measure: `"volume"` or `"number"`.
+    #[serde(default)]
+    pub fractions_by: FractionsByEntry,
+    /// Mass rate, kg/s (or `mass_kg`).
+    pub mass_rate_kg_per_s: Option<f64>,
+    /// With `mass_rate_kg_per_s`: stop after this mass, kg.
+    pub total_mass_kg: Option<f64>,
+    /// Insert this mass as soon as it fits, kg (or `mass_rate_kg_per_s`).
+    pub mass_kg: Option<f64>,
+    /// Initial velocity of the particles, m/s.
+    #[serde(default)]
+    pub velocity_m_per_s: Vec3,
+    /// Time between insertions, s.
+    #[serde(default = "default_period")]
+    pub period_s: f64,
+    /// Time of the first insertion, s.
+    #[serde(default)]
+    pub start_s: f64,
+    /// Seed of the factory's random numbers (default: `simulation.seed` + the factory's index).
+    pub seed: Option<u64>,
+}
+
+fn default_period() -> f64 {
+    0.01
+}
+
+/// One size class of a factory.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SizeClassEntry {
+    /// Diameter, m.
+    pub diameter_m: f64,
+    /// Share of the class (normalised by the sum of the classes).
+    pub fraction: f64,
+}
+
+/// `fractions_by`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FractionsByEntry {
+    /// Fractions of volume (mass).
+    #[default]
+    Volume,
+    /// Fractions of the particle count.
+    Number,
+}
+
+/// `[[outlets]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutletEntry {
+    /// Name used in reports and errors.
+    pub name: String,
+    /// Particles whose centre enters this region are removed.
+    pub region: RegionEntry,
+}
+
+/// `region = { box = { … } }` or `region = { cylinder = { … } }` (world frame).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionEntry {
+    /// An axis-aligned box.
+    #[serde(rename = "box")]
+    pub box_: Option<BoxEntry>,
+    /// A circular cylinder.
+    pub cylinder: Option<CylinderEntry>,
+}
+
+/// `box = { … }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxEntry {
+    /// Lowest corner, m.
+    pub min_m: Vec3,
+    /// Highest corner, m.
+    pub max_m: Vec3,
+}
+
+/// `cylinder = { … }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderEntry {
+    /// Centre (middle of the axis), m.
+    pub centre_m: Vec3,
+    /// Axis direction (any length).
+    pub axis: Vec3,
+    /// Radius, m.
+    pub radius_m: f64,
+    /// Length along the axis, m.
+    pub length_m: f64,
+}

@@ -1,0 +1,190 @@
+//! Verification of rolling and sliding on an inclined plane, and of the two rolling-resistance
+//! models (PHYSICS.md §2), against the rigid-body results for a solid sphere.
+//!
+//! The plane is z = 0 (normal +z, steel) and gravity is tilted instead: g (sin α, 0, −cos α),
+//! so "down the slope" is +x and a sphere rolling down spins about +y. The sphere (ore,
+//! R = 4 mm) starts at rest at its static Hertz overlap under m g cos α, so it does not bounce.
+
+use glam::DVec3;
+use hpgr_dem::{Dem, RollingModel};
+use hpgr_tests::{
+    config, effective_modulus_pa, fixed_body, hertz_overlap_m, interaction, ore, ore_and_steel,
+    plane_wall, relative_error, sphere, sphere_mass_kg, steel, with_threads, GRAVITY_M_S2, ORE,
+    STEEL,
+};
+
+/// Sphere radius, m.
+const RADIUS_M: f64 = 0.004;
+
+/// Time step, s (12 % of the Rayleigh time of the sphere).
+const DT_S: f64 = 2.0e-6;
+
+/// Restitution of the incline tests (damps the normal motion).
+const RESTITUTION: f64 = 0.5;
+
+/// A sphere at rest on the plane under gravity tilted by `slope_rad`, with friction
+/// `friction`, rolling friction `rolling_friction` and rolling model `rolling`; optionally
+/// already rolling down the slope at `speed_m_s`.
+fn incline(
+    slope_rad: f64,
+    friction: f64,
+    rolling_friction: f64,
+    rolling: RollingModel,
+    speed_m_s: f64,
+) -> Dem {
+    let gravity = GRAVITY_M_S2 * DVec3::new(slope_rad.sin(), 0.0, -slope_rad.cos());
+    let mut config = config(DT_S, gravity);
+    config.rolling = rolling;
+    let mut dem = Dem::new(
+        config,
+        ore_and_steel(interaction(RESTITUTION, friction, rolling_friction)),
+        vec![fixed_body("slope")],
+        vec![plane_wall("slope", 0, STEEL, DVec3::ZERO, DVec3::Z)],
+    )
+    .unwrap();
+    let weight_n = sphere_mass_kg(&ore(), RADIUS_M) * GRAVITY_M_S2 * slope_rad.cos();
+    let overlap_m = hertz_overlap_m(effective_modulus_pa(&ore(), &steel()), RADIUS_M, weight_n);
+    let mut p = sphere(
+        RADIUS_M,
+        ORE,
+        DVec3::new(0.0, 0.0, RADIUS_M - overlap_m),
+        DVec3::new(speed_m_s, 0.0, 0.0),
+    );
+    p.spin_rad_s = DVec3::new(0.0, speed_m_s / RADIUS_M, 0.0);
+    dem.add_particle(&p).unwrap();
+    dem
+}
+
+/// Down-slope velocity and slip velocity of the contact point (v_x − ω_y R), m/s.
+fn speeds(dem: &Dem) -> (f64, f64) {
+    let p = dem.particles();
+    let v = p.velocity_m_s[0].x;
+    (v, v - p.spin_rad_s[0].y * RADIUS_M)
+}
+
+/// Measured down-slope acceleration between `from_s` and `to_s` (m/s²), and the slip velocity
+/// at both times (m/s).
+fn acceleration(dem: &mut Dem, from_s: f64, to_s: f64) -> (f64, (f64, f64)) {
+    dem.advance(from_s).unwrap();
+    let (v0, slip0) = speeds(dem);
+    dem.advance(to_s - from_s).unwrap();
+    let (v1, slip1) = speeds(dem);
+    ((v1 - v0) / (to_s - from_s), (slip0, slip1))
+}
+
+/// Friction coefficient of the rolling/slipping threshold tests: rolling without slip while
+/// tan α ≤ 3.5 μs = 0.7.
+const THRESHOLD_FRICTION: f64 = 0.2;
+
+/// Below the threshold (tan α = 0.9 · 3.5 μs, μs = 0.2) the sphere rolls without slipping:
+/// a = (5/7) g sin α within 1 % (measured from 5 to 25 ms), and the contact-point slip speed
+/// |v − ω R| stays below 10⁻⁴ of v.
+#[test]
+fn sphere_rolls_without_slip_below_threshold() {
+    with_threads(1, || {
+        let slope = (0.9 * 3.5 * THRESHOLD_FRICTION).atan();
+        let mut dem = incline(slope, THRESHOLD_FRICTION, 0.0, RollingModel::None, 0.0);
+        let (a, (_, slip)) = acceleration(&mut dem, 0.005, 0.025);
+        let expected = 5.0 / 7.0 * GRAVITY_M_S2 * slope.sin();
+        let (v, _) = speeds(&dem);
+        let error = relative_error(a, expected);
+        println!(
+            "rolling: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); slip {slip:.2e} m/s at v = {v:.4} m/s"
+        );
+        assert!(error < 0.01, "a = {a} vs {expected}");
+        assert!(slip.abs() < 1e-4 * v, "slipping at {slip} m/s");
+    });
+}
+
+/// Above the threshold (tan α = 1.1 · 3.5 μs, μs = 0.2) the sphere slips: a = g (sin α − μ cos α)
+/// and angular acceleration (5/2) μ g cos α / R, and the slip
+/// speed grows at g cos α (tan α − 3.5 μ), each within 1 % (5 to 25 ms).
+#[test]
+fn sphere_slips_above_threshold() {
+    with_threads(1, || {
+        let mu = THRESHOLD_FRICTION;
+        let slope = (1.1 * 3.5 * mu).atan();
+        let mut dem = incline(slope, mu, 0.0, RollingModel::None, 0.0);
+        let (t0, t1) = (0.005, 0.025);
+        dem.advance(t0).unwrap();
+        let p = dem.particles();
+        let (v0, w0) = (p.velocity_m_s[0].x, p.spin_rad_s[0].y);
+        let (_, slip0) = speeds(&dem);
+        dem.advance(t1 - t0).unwrap();
+        let p = dem.particles();
+        let (v1, w1) = (p.velocity_m_s[0].x, p.spin_rad_s[0].y);
+        let (_, slip1) = speeds(&dem);
+        let a = (v1 - v0) / (t1 - t0);
+        let alpha = (w1 - w0) / (t1 - t0);
+        let slip_rate = (slip1 - slip0) / (t1 - t0);
+        let g = GRAVITY_M_S2;
+        let a_expected = g * (slope.sin() - mu * slope.cos());
+        let alpha_expected = 2.5 * mu * g * slope.cos() / RADIUS_M;
+        let slip_expected = g * slope.cos() * (slope.tan() - 3.5 * mu);
+        let (e_a, e_alpha, e_slip) = (
+            relative_error(a, a_expected),
+            relative_error(alpha, alpha_expected),
+            relative_error(slip_rate, slip_expected),
+        );
+        println!(
+            "slipping: a = {a:.5} vs {a_expected:.5} ({e_a:.2e}); dω/dt = {alpha:.3} vs \
+             {alpha_expected:.3} ({e_alpha:.2e}); slip rate {slip_rate:.4} vs {slip_expected:.4} \
+             ({e_slip:.2e})"
+        );
+        assert!(e_a < 0.01, "a = {a} vs {a_expected}");
+        assert!(e_alpha < 0.01, "dω/dt = {alpha} vs {alpha_expected}");
+        assert!(e_slip < 0.01, "slip rate {slip_rate} vs {slip_expected}");
+    });
+}
+
+/// Constant-torque rolling resistance (EDEM standard, type A), μr = 0.05, μs = 0.5,
+/// tan α = 0.3: the sphere rolls without slipping at a = (5/7) g (sin α − μr cos α) within 1 %
+/// (5 to 25 ms).
+#[test]
+fn constant_torque_rolling_resistance_slows_rolling() {
+    with_threads(1, || {
+        let (slope, mu_r) = (0.3f64.atan(), 0.05);
+        let mut dem = incline(slope, 0.5, mu_r, RollingModel::ConstantTorque, 0.0);
+        let (a, (_, slip)) = acceleration(&mut dem, 0.005, 0.025);
+        let expected = 5.0 / 7.0 * GRAVITY_M_S2 * (slope.sin() - mu_r * slope.cos());
+        let (v, _) = speeds(&dem);
+        let error = relative_error(a, expected);
+        println!(
+            "constant torque: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); slip {slip:.2e} m/s"
+        );
+        assert!(error < 0.01, "a = {a} vs {expected}");
+        assert!(slip.abs() < 1e-4 * v, "slipping at {slip} m/s");
+    });
+}
+
+/// EPSD rolling resistance (type C, damping ratio 0.3), μr = 0.1, μs = 0.5, tan α = 0.05 < μr:
+/// a sphere launched rolling down the slope at 20 mm/s decelerates at the fully mobilised
+/// rate (5/7) g (sin α − μr cos α) within 1 % (first 20 ms), stops (t ≈ 0.06 s), and stays at
+/// rest: over 0.1 s to 0.2 s its speed stays below 1 µm/s and it moves less than 10 nm
+/// (no creeping; free rolling would cover 12 mm in that time).
+#[test]
+fn epsd_rolling_resistance_stops_sphere_below_mu_r() {
+    with_threads(1, || {
+        let (slope, mu_r) = (0.05f64.atan(), 0.1);
+        let rolling = RollingModel::Epsd { damping_ratio: 0.3 };
+        let mut dem = incline(slope, 0.5, mu_r, rolling, 0.02);
+        let (a, _) = acceleration(&mut dem, 0.002, 0.022);
+        let expected = 5.0 / 7.0 * GRAVITY_M_S2 * (slope.sin() - mu_r * slope.cos());
+        let error = relative_error(a, expected);
+        dem.advance(0.1 - 0.022).unwrap();
+        let x0 = dem.particles().position_m[0].x;
+        let mut fastest = 0.0f64;
+        for _ in 0..100 {
+            dem.advance(0.001).unwrap();
+            fastest = fastest.max(dem.particles().velocity_m_s[0].length());
+        }
+        let moved = dem.particles().position_m[0].x - x0;
+        println!(
+            "EPSD: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); at rest: fastest {fastest:.2e} \
+             m/s, moved {moved:.2e} m in 0.1 s"
+        );
+        assert!(error < 0.01, "a = {a} vs {expected}");
+        assert!(fastest < 1e-6, "still moving at {fastest} m/s");
+        assert!(moved.abs() < 1e-8, "crept {moved} m");
+    });
+}
