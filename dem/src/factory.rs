@@ -661,8 +661,8 @@ mod tests {
             max_m: DVec3::splat(0.2),
         };
         let mut state = FactoryState::new(&f, DENSITY);
-        let mut number = vec![0.0; 3];
-        let mut volume = vec![0.0; 3];
+        let mut number = [0.0; 3];
+        let mut volume = [0.0; 3];
         // Empty region each time: only the size draws matter.
         for k in 0..400 {
             for p in f.insertions(&mut state, k as f64 * f.period_s, &[], &[]) {

@@ -95,7 +95,8 @@ pub struct DemState {
     build_bodies: Vec<BodyState>,
     /// Current slot → slot at the last build, after insertions or deletions since it.
     slot_map: Option<Vec<u32>>,
-    forces_valid: bool,
+    /// The first force evaluation (before the first kick) has been done.
+    forces_computed: bool,
     /// State of each factory, in the order added.
     factories: Vec<FactoryState>,
     /// State of each outlet, in the order added.
@@ -303,8 +304,11 @@ impl Dem {
             .get_or_insert_with(|| (0..n as u32).collect::<Vec<u32>>());
         map.push(NEW_SLOT);
         let density = self.materials.materials()[p.material as usize].density_kg_m3;
-        s.forces_valid = false;
-        Ok(s.particles.push(p, density))
+        let id = s.particles.push(p, density);
+        // Its first half kick uses its weight: a new particle touches nothing yet.
+        let i = s.particles.len() - 1;
+        s.particles.force_n[i] = s.particles.mass_kg[i] * self.config.gravity_m_s2;
+        Ok(id)
     }
 
     /// Removes the particles for which `remove(slot)` is true; returns how many and their mass, kg.
@@ -326,7 +330,6 @@ impl Dem {
             None => new_to_current,
         };
         s.slot_map = Some(map);
-        s.forces_valid = false;
         (removed, removed_mass)
     }
 
@@ -446,11 +449,11 @@ impl Dem {
             }
         }
         let mut impulse = vec![Wrench::default(); motions.len()];
-        if !self.state.forces_valid {
+        if !self.state.forces_computed {
             self.scratch.bodies_now = self.state.bodies.clone();
             self.rebuild();
             (self.forces)(self, false);
-            self.state.forces_valid = true;
+            self.state.forces_computed = true;
         }
         for k in 0..substeps {
             self.apply_outlets_and_factories()?;
@@ -556,28 +559,21 @@ impl Dem {
             if translation == 0.0 && now.orientation == then.orientation {
                 continue;
             }
-            let symmetric = self
-                .walls
-                .iter()
-                .filter(|w| w.body == b)
-                .all(|w| w.shape.bound_is_symmetric_about_y());
-            let turned = if symmetric {
-                let a = now.orientation * DVec3::Y;
-                let c = then.orientation * DVec3::Y;
-                a.angle_between(c)
+            let on_body = || self.walls.iter().filter(|w| w.body == b);
+            let symmetric = on_body().all(|w| w.shape.bound_is_symmetric_about_y());
+            // Spinning about their own axis does not move rolls and flanges' candidate bounds:
+            // only a tilt of that axis counts for them.
+            let turned_rad = if symmetric {
+                (now.orientation * DVec3::Y).angle_between(then.orientation * DVec3::Y)
             } else {
                 (now.orientation * then.orientation.inverse())
                     .to_axis_angle()
                     .1
                     .abs()
             };
-            // Without an extent bound a rotating asymmetric wall forces a rebuild.
-            let rotation_m = if turned > 0.0 {
-                if symmetric {
-                    turned * 1.0e3
-                } else {
-                    f64::INFINITY
-                }
+            let extent_m = on_body().map(|w| w.shape.extent_m()).fold(0.0, f64::max);
+            let rotation_m = if turned_rad > 0.0 {
+                turned_rad * extent_m
             } else {
                 0.0
             };
@@ -796,9 +792,6 @@ impl Dem {
                 );
                 for p in &new {
                     self.add_particle(p)?;
-                    let s = &mut self.state.particles;
-                    let i = s.len() - 1;
-                    s.force_n[i] = s.mass_kg[i] * self.config.gravity_m_s2;
                 }
                 changed |= !new.is_empty();
             }
@@ -806,7 +799,6 @@ impl Dem {
         if changed {
             self.scratch.bodies_now.clone_from(&self.state.bodies);
             self.rebuild();
-            self.state.forces_valid = true;
         }
         Ok(())
     }

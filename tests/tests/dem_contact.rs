@@ -1,6 +1,6 @@
 //! Verification of the Hertz–Mindlin contact law (PHYSICS.md §2) against analytic results:
-//! elastic Hertz impacts, restitution, oblique impact in gross sliding, energy conservation,
-//! and the solver's determinism (thread count, state snapshots).
+//! elastic Hertz impacts, restitution, oblique impact in gross sliding and the Coulomb limit,
+//! energy conservation, and the solver's determinism (thread count, state snapshots).
 //!
 //! Axis convention of the wall tests: the plane is z = 0 with its normal +z; a sphere moving
 //! along +x that slides on it is spun about +y (ω_y > 0 is the spin of rolling towards +x).
@@ -23,8 +23,9 @@ const GAP_M: f64 = 1.0e-7;
 const STEPS_PER_CONTACT: f64 = 1000.0;
 
 /// Two ore spheres of [`RADIUS_M`] approaching head-on along x at `speed_m_s` (relative), with
-/// restitution `e` and no friction, gravity off. Returns the solver and the analytic impact.
-fn head_on_pair(e: f64, speed_m_s: f64) -> (Dem, ElasticHertz) {
+/// restitution `e` and friction `friction`, sphere 0 also sliding along +y at `sliding_m_s`,
+/// gravity off. Returns the solver and the analytic impact.
+fn head_on_pair(e: f64, friction: f64, speed_m_s: f64, sliding_m_s: f64) -> (Dem, ElasticHertz) {
     let m = sphere_mass_kg(&ore(), RADIUS_M);
     let hertz = ElasticHertz {
         e_star_pa: effective_modulus_pa(&ore(), &ore()),
@@ -35,14 +36,15 @@ fn head_on_pair(e: f64, speed_m_s: f64) -> (Dem, ElasticHertz) {
     let dt = hertz.contact_time_s() / STEPS_PER_CONTACT;
     let mut dem = Dem::new(
         config(dt, DVec3::ZERO),
-        ore_and_steel(interaction(e, 0.0, 0.0)),
+        ore_and_steel(interaction(e, friction, 0.0)),
         vec![fixed_body("none")],
         vec![],
     )
     .unwrap();
     let x = RADIUS_M + 0.5 * GAP_M;
     let v = 0.5 * speed_m_s;
-    dem.add_particle(&sphere(RADIUS_M, ORE, -x * DVec3::X, v * DVec3::X))
+    let v0 = DVec3::new(v, sliding_m_s, 0.0);
+    dem.add_particle(&sphere(RADIUS_M, ORE, -x * DVec3::X, v0))
         .unwrap();
     dem.add_particle(&sphere(RADIUS_M, ORE, x * DVec3::X, -v * DVec3::X))
         .unwrap();
@@ -101,7 +103,7 @@ const MAX_STEPS: usize = 3 * STEPS_PER_CONTACT as usize;
 #[test]
 fn head_on_spheres_match_elastic_hertz() {
     with_threads(1, || {
-        let (mut dem, hertz) = head_on_pair(1.0, 1.0);
+        let (mut dem, hertz) = head_on_pair(1.0, 0.0, 1.0, 0.0);
         let record = track_contact(&mut dem, MAX_STEPS, pair_overlap_m, |d, _| {
             d.particles().force_n[0].length()
         });
@@ -167,7 +169,7 @@ const RESTITUTIONS: [f64; 4] = [0.15, 0.2, 0.5, 0.9];
 fn sphere_sphere_restitution_matches_input() {
     with_threads(1, || {
         for e in RESTITUTIONS {
-            let (mut dem, _) = head_on_pair(e, 1.0);
+            let (mut dem, _) = head_on_pair(e, 0.0, 1.0, 0.0);
             track_contact(&mut dem, MAX_STEPS, pair_overlap_m, |_, _| 0.0);
             let v = &dem.particles().velocity_m_s;
             let achieved = (v[1].x - v[0].x) / 1.0;
@@ -229,10 +231,12 @@ fn oblique_impact(e: f64) -> ((f64, f64), (f64, f64)) {
 }
 
 /// Oblique impact of an ore sphere (R = 4 mm) on a steel plane at v_n = 0.5 m/s, v_t = 3 m/s
-/// (+x), μ = 0.3, gross sliding throughout: the rebound spin about +y is
-/// ω_y = +2.5 μ (1 + e) v_n / R (−2.5 μ (1+e) v_n / R in the convention where the spin opposes
-/// the tangential velocity's right-hand axis), and the rebound tangential velocity
-/// v_t − μ (1 + e) v_n, each within 1 %, for e = 0.9 and e = 1.
+/// (+x), μ = 0.3, gross sliding throughout: the rebound spin is 2.5 μ (1 + e) v_n / R about
+/// n̂ × t̂ = +y (n̂ = +z the plane normal, t̂ = +x the sliding direction), i.e. ω_y > 0, the sense
+/// of rolling towards +x; it reads −2.5 μ (1 + e) v_n / R about t̂ × n̂. The rebound tangential
+/// velocity is v_t − μ (1 + e) v_n. Each within 1 %, for e = 0.9 and e = 1 (for e = 0.9 the
+/// tensile end of unloading adds 0.2 % to the friction impulse, see the ignored test below).
+/// The lever R − δ of the wall torque makes the spin about δ/R ≈ 0.2 % low.
 #[test]
 fn oblique_impact_in_gross_sliding() {
     with_threads(1, || {
@@ -254,18 +258,98 @@ fn oblique_impact_in_gross_sliding() {
 
 /// The same oblique impact with e = 0.5: rebound spin 2.5 μ (1 + e) v_n / R within 1 %.
 ///
-/// Fails by design of the law as written in PHYSICS.md §2: the Coulomb limit is μ |Fn|, and
-/// without tension clipping Fn turns attractive at the end of unloading, so the friction
-/// impulse in gross sliding is μ ∫|Fn| dt, not μ ∫Fn dt = μ m (1 + e) v_n. For e = 0.5 the
-/// excess is 6.7 % (e = 0.15: 24 %, e = 0.9: 0.2 %).
+/// Fails by design of the law as written in PHYSICS.md §2 (measured 149.75 rad/s against
+/// 140.63, +6.5 %): the Coulomb limit is μ |Fn|, and without tension clipping Fn turns
+/// attractive at the end of unloading, so the friction impulse in gross sliding is
+/// μ ∫|Fn| dt, not μ ∫Fn dt = μ m (1 + e) v_n. The excess of ∫|Fn| over ∫Fn is 6.7 % for
+/// e = 0.5 (e = 0.15: 24 %, e = 0.2: 21 %, e = 0.9: 0.2 %); the lever R − δ takes 0.2 % off.
 #[test]
-#[ignore = "Coulomb limit μ|Fn| acts in the tensile end of unloading: spin 6.7 % high at e = 0.5"]
+#[ignore = "Coulomb limit μ|Fn| acts in the tensile end of unloading: spin 6.5 % high at e = 0.5"]
 fn oblique_impact_in_gross_sliding_damped() {
     with_threads(1, || {
         let ((spin, spin_expected), _) = oblique_impact(0.5);
         let error = relative_error(spin, spin_expected);
         println!("e = 0.5: ω_y {spin:.4} rad/s vs {spin_expected:.4} ({error:.2e})");
         assert!(error < 0.01, "spin {spin} vs {spin_expected}");
+    });
+}
+
+/// Tangential and normal force on the sphere of an oblique impact, N, after each step until
+/// the contact ends: on the plane (from the plane's wrench) when `pair` is false, else on
+/// sphere 0 of a pair (from its force; gravity is off).
+fn oblique_forces(e: f64, pair: bool) -> Vec<(DVec3, f64)> {
+    let (mut dem, overlap): (Dem, fn(&Dem) -> f64) = if pair {
+        let (dem, _) = head_on_pair(
+            e,
+            OBLIQUE_FRICTION,
+            OBLIQUE_NORMAL_M_S,
+            OBLIQUE_TANGENTIAL_M_S,
+        );
+        (dem, pair_overlap_m)
+    } else {
+        let (dem, _) = sphere_on_plane(
+            e,
+            OBLIQUE_FRICTION,
+            OBLIQUE_NORMAL_M_S,
+            OBLIQUE_TANGENTIAL_M_S,
+        );
+        (dem, floor_overlap_m)
+    };
+    let dt = dem.config().dt_s;
+    let mut forces = Vec::new();
+    for _ in 0..MAX_STEPS {
+        let report = dem.advance(dt).unwrap();
+        if overlap(&dem) <= 0.0 {
+            if forces.is_empty() {
+                continue;
+            }
+            return forces;
+        }
+        let (f, n) = if pair {
+            let p = dem.particles();
+            (
+                p.force_n[0],
+                (p.position_m[0] - p.position_m[1]).normalize(),
+            )
+        } else {
+            (-report.wrench[0].force_n, DVec3::Z)
+        };
+        let normal_n = f.dot(n);
+        forces.push((f - normal_n * n, normal_n));
+    }
+    panic!("the oblique contact did not end");
+}
+
+/// Oblique impacts in gross sliding (v_n = 0.5 m/s, v_t = 3 m/s, μ = 0.3), sphere–plane and
+/// sphere–sphere, e ∈ {0.2, 0.5, 0.9}: at every step the whole tangential force (spring and
+/// damping) obeys the Coulomb limit, |Ft| ≤ μ |Fn| (to 10⁻¹² relative), and over the contact
+/// the friction impulse is μ ∫|Fn| dt within 10⁻⁶ (sliding throughout). PHYSICS.md §2: the
+/// limit bounds Ft = −St ξ − 2√(5/6) β √(St m*) vt, not the spring alone.
+#[test]
+fn coulomb_limit_bounds_the_whole_tangential_force() {
+    with_threads(1, || {
+        for pair in [false, true] {
+            for e in [0.2, 0.5, 0.9] {
+                let forces = oblique_forces(e, pair);
+                let mut worst = 0.0f64;
+                let (mut friction_impulse, mut normal_impulse) = (0.0, 0.0);
+                for (ft, fn_) in &forces {
+                    worst = worst.max(ft.length() / (OBLIQUE_FRICTION * fn_.abs()));
+                    friction_impulse += ft.length();
+                    normal_impulse += fn_.abs();
+                }
+                let ratio = friction_impulse / (OBLIQUE_FRICTION * normal_impulse);
+                println!(
+                    "{} e = {e}: max |Ft| / (μ |Fn|) = {worst:.15}, ∫|Ft| / (μ ∫|Fn|) = {ratio:.12}",
+                    if pair { "pair" } else { "wall" }
+                );
+                assert!(worst <= 1.0 + 1e-12, "e = {e}: |Ft| = {worst} μ |Fn|");
+                assert!(
+                    relative_error(ratio, 1.0) < 1e-6,
+                    "e = {e}: impulse ratio {ratio}"
+                );
+            }
+        }
     });
 }
 

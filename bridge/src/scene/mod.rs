@@ -20,12 +20,12 @@ pub const FRAME_BODY: &str = "frame";
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The scene file could not be read.
-    #[error("cannot read scene file `{}`: {source}", path.display())]
+    #[error("cannot read scene file `{}`: {error}", path.display())]
     Read {
         /// The scene file.
         path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (in the message, so not also reported as the source).
+        error: std::io::Error,
     },
     /// The TOML is malformed, or a key is unknown or has a value of the wrong type.
     #[error("{file}: {}{message}{}",
@@ -75,9 +75,9 @@ pub struct Scene {
 impl Scene {
     /// Reads and parses the scene file at `path`.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        let text = std::fs::read_to_string(path).map_err(|error| SceneError::Read {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Self::parse(&text, path)
     }

@@ -1,1 +1,300 @@
+//! Scene parsing, validation and a tiny run through the library API.
 
+use std::path::{Path, PathBuf};
+
+use super::particle_csv::FINAL_PARTICLES_HEADER;
+use super::{Scene, SceneError};
+use crate::run::{run, write_final_particles, RunOptions};
+
+fn scenes_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hpgr-scene-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A minimal valid scene: one material, its interaction, a floor, one particle.
+const BASE: &str = r#"
+[simulation]
+duration_s = 0.001
+dt_s = 1e-6
+
+[[materials]]
+name = "ore"
+density_kg_per_m3 = 3000.0
+youngs_modulus_pa = 1e8
+poisson_ratio = 0.25
+
+[[interactions]]
+materials = ["ore", "ore"]
+restitution = 0.5
+friction = 0.5
+
+[[walls]]
+name = "floor"
+material = "ore"
+plane = { point_m = [0, 0, 0], normal = [0, 0, 1] }
+
+[[particles]]
+radius_m = 0.002
+material = "ore"
+position_m = [0, 0, 0.01]
+"#;
+
+fn parse(text: &str) -> Result<Scene, SceneError> {
+    Scene::parse(text, Path::new("test.toml"))
+}
+
+fn build_err(text: &str) -> SceneError {
+    parse(text).and_then(|s| s.build()).unwrap_err()
+}
+
+#[test]
+fn every_scene_in_scenes_parses_and_builds() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(scenes_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            scene.build().unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 2, "only {n} scenes found");
+}
+
+#[test]
+fn the_base_scene_builds() {
+    let built = parse(BASE).unwrap().build().unwrap();
+    assert_eq!(built.dem.particles().len(), 1);
+    assert_eq!(built.dem.walls().len(), 1);
+    // Default skin: 0.2 × the smallest diameter.
+    assert!((built.dem.config().skin_m - 0.2 * 0.004).abs() < 1e-15);
+}
+
+#[test]
+fn an_unknown_key_errors_naming_its_path_and_the_file() {
+    let text = BASE.replace("normal = [0, 0, 1]", "normall = [0, 0, 1]");
+    let e = parse(&text).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.starts_with("test.toml: "), "{msg}");
+    assert!(msg.contains("walls[0].plane"), "{msg}");
+    assert!(msg.contains("unknown field `normall`"), "{msg}");
+    let text = BASE.replace("dt_s = 1e-6", "dt_s = 1e-6\ndt_ss = 1e-6");
+    let msg = parse(&text).unwrap_err().to_string();
+    assert!(
+        msg.contains("simulation") && msg.contains("`dt_ss`"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_bad_value_errors_naming_its_path() {
+    let text = BASE.replace("duration_s = 0.001", "duration_s = \"long\"");
+    let e = parse(&text).unwrap_err();
+    assert_eq!(e.key(), "simulation.duration_s", "{e}");
+    let text = BASE.replace("radius_m = 0.002", "radius_m = -0.002");
+    let e = build_err(&text);
+    assert_eq!(e.key(), "particles[0].radius_m", "{e}");
+    let text = BASE.replace("material = \"ore\"\nplane", "material = \"iron\"\nplane");
+    let e = build_err(&text);
+    assert_eq!(e.key(), "walls[0].material", "{e}");
+    assert!(e.to_string().contains("`iron`"), "{e}");
+    let text = BASE.replace("[[walls]]", "[[walls]]\nbody = \"roll\"");
+    let e = build_err(&text);
+    assert_eq!(e.key(), "walls[0].body", "{e}");
+}
+
+#[test]
+fn a_missing_interaction_errors_naming_the_pair() {
+    let text = format!(
+        "{BASE}\n[[materials]]\nname = \"steel\"\ndensity_kg_per_m3 = 7800.0\n\
+         youngs_modulus_pa = 2e11\npoisson_ratio = 0.3\n\n[[interactions]]\n\
+         materials = [\"steel\", \"steel\"]\nrestitution = 0.5\nfriction = 0.4\n"
+    );
+    let e = build_err(&text);
+    assert_eq!(e.key(), "interactions");
+    assert!(e.to_string().contains("`ore`–`steel`"), "{e}");
+}
+
+#[test]
+fn a_missing_csv_file_errors_naming_the_file() {
+    let dir = scratch("missing-csv");
+    let path = dir.join("scene.toml");
+    let text = format!("{BASE}\n[[particle_files]]\nfile = \"bed/none.csv\"\nmaterial = \"ore\"\n");
+    std::fs::write(&path, text).unwrap();
+    let e = Scene::load(&path).unwrap().build().unwrap_err();
+    assert_eq!(e.key(), "particle_files[0].file");
+    let msg = e.to_string();
+    assert!(
+        msg.contains(&dir.join("bed/none.csv").display().to_string()),
+        "{msg}"
+    );
+    assert!(msg.contains(&path.display().to_string()), "{msg}");
+}
+
+#[test]
+fn particle_files_are_read_relative_to_the_scene() {
+    let dir = scratch("csv");
+    std::fs::create_dir_all(dir.join("beds")).unwrap();
+    std::fs::write(
+        dir.join("beds/bed.csv"),
+        "id,diameter_m,density_kg_m3,x_m,y_m,z_m\n0,0.004,3000,0,0,0.02\n1,0.004,3000,0,0,0.03\n",
+    )
+    .unwrap();
+    let path = dir.join("scene.toml");
+    let text = format!(
+        "{BASE}\n[[particle_files]]\nfile = \"beds/bed.csv\"\nmaterial = \"ore\"\n\
+         offset_m = [0.1, 0, 0]\n"
+    );
+    std::fs::write(&path, &text).unwrap();
+    let built = Scene::load(&path).unwrap().build().unwrap();
+    assert_eq!(built.dem.particles().len(), 3);
+    assert!((built.dem.particles().position_m[2].x - 0.1).abs() < 1e-15);
+    // A density that is not the material's is refused, naming the line.
+    std::fs::write(
+        dir.join("beds/bed.csv"),
+        "id,diameter_m,density_kg_m3,x_m,y_m,z_m\n0,0.004,2000,0,0,0.02\n",
+    )
+    .unwrap();
+    let e = Scene::load(&path).unwrap().build().unwrap_err();
+    assert!(e.to_string().contains("line 2"), "{e}");
+    // An unknown column is named.
+    std::fs::write(dir.join("beds/bed.csv"), "x_m,y_m,z_m,radius_m,mass_kg\n").unwrap();
+    let e = Scene::load(&path).unwrap().build().unwrap_err();
+    assert!(e.to_string().contains("`mass_kg`"), "{e}");
+}
+
+#[test]
+fn every_wall_shape_and_region_builds() {
+    let dir = scratch("shapes");
+    std::fs::write(
+        dir.join("tri.stl"),
+        "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1000 0 0\n\
+         vertex 0 1000 0\nendloop\nendfacet\nendsolid t\n",
+    )
+    .unwrap();
+    let text = format!(
+        r#"{BASE}
+[[bodies]]
+name = "roll"
+position_m = [0.5, 0, 0.5]
+axis = [0, 0, 1]
+angle_deg = 90
+angular_velocity_rad_per_s = [0, 0, 1]
+
+[[walls]]
+name = "studded"
+body = "roll"
+material = "ore"
+roll = {{ radius_m = 0.2, y_min_m = 0.1, y_max_m = 0.4, studs = {{ diameter_m = 0.02, height_m = 0.005, area_fraction = 0.1 }} }}
+
+[[walls]]
+name = "profiled"
+body = "roll"
+material = "ore"
+roll = {{ profile_m = [[-0.2, 0.1], [0.0, 0.12], [0.2, 0.1]], studs = {{ diameter_m = 0.01, height_m = 0.004, lattice = {{ n_around = 12, n_rows = 3, axial_pitch_m = 0.05, first_row_y_m = -0.05, staggered = true }} }} }}
+
+[[walls]]
+name = "cheek"
+body = "roll"
+material = "ore"
+flange = {{ y_m = 0.4, inner_radius_m = 0.0, outer_radius_m = 0.25 }}
+
+[[walls]]
+name = "tri"
+material = "ore"
+polygon = {{ vertices_m = [[0, 0, 1], [1, 0, 1], [0, 1, 1]] }}
+
+[[walls]]
+name = "chute"
+material = "ore"
+mesh = {{ file = "tri.stl", scale = 0.001, offset_m = [0, 0, 2] }}
+
+[[factories]]
+name = "feed"
+material = "ore"
+region = {{ cylinder = {{ centre_m = [0, 0, 0.1], axis = [0, 0, 1], radius_m = 0.05, length_m = 0.05 }} }}
+sizes = [{{ diameter_m = 0.004, fraction = 1 }}, {{ diameter_m = 0.006, fraction = 2 }}]
+fractions_by = "number"
+mass_kg = 0.01
+
+[[outlets]]
+name = "drain"
+region = {{ box = {{ min_m = [-1, -1, -1], max_m = [1, 1, -0.1] }} }}
+"#
+    );
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, &text).unwrap();
+    let built = Scene::load(&path).unwrap().build().unwrap();
+    assert_eq!(built.dem.walls().len(), 6);
+    assert_eq!(built.dem.body_names(), ["frame", "roll"]);
+    assert_eq!(built.dem.factories().len(), 1);
+    assert_eq!(built.dem.outlets().len(), 1);
+    // Two shapes in one wall are refused.
+    let text = BASE.replace(
+        "plane = { point_m = [0, 0, 0], normal = [0, 0, 1] }",
+        "plane = { point_m = [0, 0, 0], normal = [0, 0, 1] }\n\
+         flange = { y_m = 0, inner_radius_m = 0, outer_radius_m = 1 }",
+    );
+    let e = build_err(&text);
+    assert_eq!(e.key(), "walls[0]", "{e}");
+    // A missing STL file is named.
+    std::fs::remove_file(dir.join("tri.stl")).unwrap();
+    let e = Scene::load(&path).unwrap().build().unwrap_err();
+    assert_eq!(e.key(), "walls[5].mesh.file", "{e}");
+    assert!(e.to_string().contains("tri.stl"), "{e}");
+}
+
+#[test]
+fn the_time_step_is_checked_against_the_rayleigh_time() {
+    let e = build_err(&BASE.replace("dt_s = 1e-6", "dt_s = 1e-3"));
+    assert_eq!(e.key(), "simulation.dt_s", "{e}");
+    assert!(e.to_string().contains("Rayleigh"), "{e}");
+    let built = parse(&BASE.replace("dt_s = 1e-6", "dt_fraction = 0.5"))
+        .unwrap()
+        .build()
+        .unwrap();
+    assert_eq!(built.warnings.len(), 1, "{:?}", built.warnings);
+    let e = build_err(&BASE.replace("dt_s = 1e-6", "dt_s = 1e-6\ndt_fraction = 0.1"));
+    assert_eq!(e.key(), "simulation");
+}
+
+#[test]
+fn the_tiny_scene_runs_and_writes_its_particles() {
+    let path = scenes_dir().join("two-spheres.toml");
+    let mut built = Scene::load(&path).unwrap().build().unwrap();
+    let summary = run(&mut built, "two-spheres", &RunOptions::default());
+    assert_eq!(summary.error, None);
+    assert_eq!(summary.particles_end, 2);
+    assert!((summary.simulated_time_s - 0.02).abs() <= summary.dt_s);
+    // The spheres met and bounced back apart.
+    let p = built.dem.particles();
+    let (a, b) = if p.id[0] == 0 { (0, 1) } else { (1, 0) };
+    assert!(p.velocity_m_s[a].x < 0.0 && p.velocity_m_s[b].x > 0.0);
+    // The piston moved at its prescribed velocity.
+    let piston = built.dem.bodies()[1].position_m.x;
+    assert!((piston - (0.05 - 0.5 * summary.simulated_time_s)).abs() < 1e-12);
+    let json: serde_json::Value = serde_json::from_str(&summary.to_json()).unwrap();
+    assert_eq!(json["particles_end"], 2);
+    assert!(json["bodies"]["piston"]["mean_force_n"].is_array());
+
+    let out = scratch("tiny-run").join("final.csv");
+    write_final_particles(&built, &out).unwrap();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], FINAL_PARTICLES_HEADER);
+    assert_eq!(
+        lines[0],
+        "id,radius_m,x_m,y_m,z_m,vx_m_per_s,vy_m_per_s,vz_m_per_s,wx_rad_per_s,wy_rad_per_s,\
+         wz_rad_per_s"
+    );
+    assert_eq!(lines.len(), 3);
+    assert!(lines[1].starts_with("0,") && lines[2].starts_with("1,"));
+    assert!(lines[1..].iter().all(|l| l.split(',').count() == 11));
+}

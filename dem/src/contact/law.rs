@@ -46,15 +46,17 @@ pub fn hertz_mindlin<const TANGENTIAL: bool>(
         let mut xi = *shear_m + vt * dt_s;
         xi -= xi.dot(n) * n;
         let st = sn * law.tangential_stiffness_ratio;
-        let spring = -st * xi;
+        // Spring plus damping: the Coulomb limit bounds the whole tangential force.
+        let trial = -st * xi - (normal_damping * law.tangential_damping_ratio) * vt;
         let limit = law.friction * normal_n.abs();
-        let spring_sq = spring.length_squared();
-        if spring_sq > limit * limit {
-            // Gross sliding: the spring force scaled to the Coulomb limit, no damping.
-            tangential_n = spring * (limit / spring_sq.sqrt());
-            xi = -tangential_n / st;
+        let trial_sq = trial.length_squared();
+        if trial_sq > limit * limit {
+            // Gross sliding: the force scaled to the Coulomb limit and carried by the spring
+            // alone (no damping while sliding).
+            tangential_n = trial * (limit / trial_sq.sqrt());
+            xi = tangential_n * (-1.0 / st);
         } else {
-            tangential_n = spring - (normal_damping * law.tangential_damping_ratio) * vt;
+            tangential_n = trial;
         }
         *shear_m = xi;
     }
@@ -106,7 +108,7 @@ pub fn epsd_torque(
 pub fn spin_direction(spin_rad_s: DVec3) -> DVec3 {
     let len_sq = spin_rad_s.length_squared();
     if len_sq > 0.0 {
-        spin_rad_s / len_sq.sqrt()
+        spin_rad_s * (1.0 / len_sq.sqrt())
     } else {
         DVec3::ZERO
     }

@@ -95,7 +95,8 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
                 continue;
             }
             let dist = dist_sq.sqrt();
-            let n = d / dist;
+            // One division, not glam's three.
+            let n = d * (1.0 / dist);
             let overlap = rsum - dist;
             let lever_i = ri - 0.5 * overlap;
             let lever_j = rj - 0.5 * overlap;

@@ -102,8 +102,10 @@ fn history_of(old: &WallHistory, element: u32, now: &Touches, taken: &mut u32) -
     if let Some(k) = entries.clone().find(|&k| old.element[k] == element) {
         return (old.shear_m[k], old.rolling_nm[k]);
     }
-    let left = |k: usize| !now.as_slice().iter().any(|t| t.element == old.element[k]);
-    match entries.into_iter().find(|&k| *taken & (1 << k) == 0 && left(k)) {
+    let free = |k: usize| {
+        *taken & (1 << k) == 0 && !now.as_slice().iter().any(|t| t.element == old.element[k])
+    };
+    match entries.into_iter().find(|&k| free(k)) {
         Some(k) => {
             *taken |= 1 << k;
             (old.shear_m[k], old.rolling_nm[k])

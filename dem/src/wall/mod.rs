@@ -151,6 +151,23 @@ impl WallShape {
         }
     }
 
+    /// Largest distance of a surface point from the local origin, m (infinite for a plane):
+    /// how far a rotation of the body can move the surface, per radian.
+    pub fn extent_m(&self) -> f64 {
+        match self {
+            WallShape::Plane(_) => f64::INFINITY,
+            WallShape::Polygon(s) => s.vertices().iter().map(|v| v.length()).fold(0.0, f64::max),
+            WallShape::Roll(s) => s
+                .envelope_radius_m()
+                .hypot(s.y_min_m().abs().max(s.y_max_m().abs())),
+            WallShape::Flange(s) => s.outer_radius_m().hypot(s.y_m()),
+            WallShape::Mesh(s) => {
+                let (lo, hi) = s.bounding_box();
+                lo.abs().max(hi.abs()).length()
+            }
+        }
+    }
+
     /// True when `distance_bound` does not change under rotation about the local y axis (rolls
     /// and flanges, whose studs stay inside a rotation-invariant envelope): spinning such a body
     /// does not invalidate the candidate list.
