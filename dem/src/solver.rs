@@ -507,7 +507,6 @@ impl Dem {
     fn kick_and_drift(&mut self) -> f64 {
         let dt = self.config.dt_s;
         let half = 0.5 * dt;
-        let want_direction = self.features.rolling.tag() == rolling_tag::CONSTANT_TORQUE;
         let p = &mut self.state.particles;
         self.scratch
             .kinematics
@@ -538,10 +537,8 @@ impl Dem {
                         v[k],
                         w[k],
                         p.radius_m[i],
-                        p.mass_kg[i],
                         p.inv_mass_per_kg[i],
                         p.material[i],
-                        want_direction,
                     );
                 }
                 max_sq
@@ -655,7 +652,6 @@ impl Dem {
             slot_map.as_deref(),
         );
         // Slots may have been renumbered: refresh the packed contact data.
-        let with_direction = self.features.rolling.tag() == rolling_tag::CONSTANT_TORQUE;
         let p = &s.particles;
         self.scratch.kinematics.clear();
         self.scratch.kinematics.extend((0..p.len()).map(|i| {
@@ -664,10 +660,8 @@ impl Dem {
                 p.velocity_m_s[i],
                 p.spin_rad_s[i],
                 p.radius_m[i],
-                p.mass_kg[i],
                 p.inv_mass_per_kg[i],
                 p.material[i],
-                with_direction,
             )
         }));
         s.build_positions_m.clone_from(&s.particles.position_m);
@@ -864,6 +858,7 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let mut torque = split_at_ends(&mut p.torque_nm, chunk_ends());
     {
         let view = &dem.scratch.kinematics;
+        let mass = &p.mass_kg;
         let shear = split_at_ends(&mut pairs.shear_m, pair_ends());
         let rolling: Vec<&mut [DVec3]> = if empty_rolling {
             (0..n_chunks).map(|_| <&mut [DVec3]>::default()).collect()
@@ -896,7 +891,7 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         let (partner, cross_slot) = (&pairs.partner, &pairs.cross_slot);
         chunks.into_par_iter().for_each(|chunk| {
             owner_pass::<TANGENTIAL, ROLLING, PERIODIC>(
-                view, &settings, offsets, partner, cross_slot, chunk,
+                view, mass, &settings, offsets, partner, cross_slot, chunk,
             )
         });
     }

@@ -67,9 +67,10 @@ pub struct Features {
     pub periodic: bool,
 }
 
-/// What the contact loops read of one particle, packed into two cache lines so that a partner
-/// costs two line fetches, not one per array. Refreshed from the particle arrays after every
-/// drift and every slot renumbering.
+/// What the contact loops read of one particle, packed into one cache line so that a partner
+/// costs one line fetch. Positions and radii are exact (f64); velocities, spins and the inverse
+/// mass are rounded to f32 (relative 6e-8), far below what any contact force resolves, and the
+/// particle arrays keep the full state. Refreshed after every drift and slot renumbering.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(64))]
 pub struct Kinematics {
@@ -77,47 +78,61 @@ pub struct Kinematics {
     pub position_m: DVec3,
     /// Radius, m.
     pub radius_m: f64,
-    /// Velocity, m/s.
-    pub velocity_m_s: DVec3,
-    /// 1 / mass, 1/kg.
-    pub inv_mass_per_kg: f64,
-    /// Angular velocity, rad/s.
-    pub spin_rad_s: DVec3,
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// Unit vector along the spin (zero without spin), for the constant-torque rolling model.
-    pub spin_direction: DVec3,
+    velocity_m_s: [f32; 3],
+    spin_rad_s: [f32; 3],
+    inv_mass_per_kg: f32,
     /// Material index.
     pub material: u16,
 }
 
 impl Kinematics {
-    /// The packed data of a particle; `spin_direction` is left zero unless `with_direction`.
+    /// The packed data of a particle.
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     pub fn new(
         position_m: DVec3,
         velocity_m_s: DVec3,
         spin_rad_s: DVec3,
         radius_m: f64,
-        mass_kg: f64,
         inv_mass_per_kg: f64,
         material: u16,
-        with_direction: bool,
     ) -> Self {
         Self {
             position_m,
             radius_m,
-            velocity_m_s,
-            inv_mass_per_kg,
-            spin_rad_s,
-            mass_kg,
-            spin_direction: if with_direction {
-                law::spin_direction(spin_rad_s)
-            } else {
-                DVec3::ZERO
-            },
+            velocity_m_s: velocity_m_s.as_vec3().to_array(),
+            spin_rad_s: spin_rad_s.as_vec3().to_array(),
+            inv_mass_per_kg: inv_mass_per_kg as f32,
             material,
         }
+    }
+
+    /// Velocity, m/s.
+    #[inline(always)]
+    pub fn velocity_m_s(&self) -> DVec3 {
+        glam::Vec3::from_array(self.velocity_m_s).as_dvec3()
+    }
+
+    /// Angular velocity, rad/s.
+    #[inline(always)]
+    pub fn spin_rad_s(&self) -> DVec3 {
+        glam::Vec3::from_array(self.spin_rad_s).as_dvec3()
+    }
+
+    /// 1 / mass, 1/kg.
+    #[inline(always)]
+    pub fn inv_mass_per_kg(&self) -> f64 {
+        self.inv_mass_per_kg as f64
+    }
+
+    /// Mass, kg.
+    #[inline(always)]
+    pub fn mass_kg(&self) -> f64 {
+        1.0 / self.inv_mass_per_kg as f64
+    }
+
+    /// Unit vector along the spin (zero without spin), for the constant-torque rolling model.
+    #[inline(always)]
+    pub fn spin_direction(&self) -> DVec3 {
+        law::spin_direction(self.spin_rad_s())
     }
 }

@@ -9,7 +9,7 @@
 
 use glam::DVec3;
 
-use super::law::{epsd_torque, hertz_mindlin};
+use super::law::{epsd_torque, ContactForce, ContactLanes};
 use super::{rolling_tag, Kinematics};
 use crate::material::MaterialTable;
 use crate::neighbor::Periodic;
@@ -49,114 +49,252 @@ pub struct PairChunk<'a> {
     pub cross_base: usize,
 }
 
-/// Pass one over the owners of `chunk`; `offsets`/`partner` are the pair list's CSR.
+/// Contacts evaluated side by side (SIMD width of AVX-512 in f64; two AVX2 or four SSE2 steps).
+const LANES: usize = 8;
+
+/// A batch of touching pairs of one chunk, gathered for the lane-wise law.
+struct Batch {
+    len: usize,
+    /// Pair index, owner (chunk-local) and partner slot of each lane.
+    pair: [usize; LANES],
+    owner_local: [usize; LANES],
+    partner: [usize; LANES],
+    /// Separation x_i − x_j (minimum image), by component, m.
+    separation: [[f64; LANES]; 3],
+    dist_sq: [f64; LANES],
+}
+
+impl Batch {
+    fn new() -> Self {
+        Self {
+            len: 0,
+            pair: [0; LANES],
+            owner_local: [0; LANES],
+            partner: [0; LANES],
+            separation: [[0.0; LANES]; 3],
+            dist_sq: [0.0; LANES],
+        }
+    }
+}
+
+/// Pass one over the owners of `chunk`; `offsets`/`partner` are the pair list's CSR and
+/// `cross_slot` its partner-buffer slots.
+///
+/// Pairs that touch are collected into batches of [`LANES`] and evaluated lane-wise; results
+/// are then added in batch order, which depends on the pair list alone.
 #[inline(never)]
 pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(
     p: &[Kinematics],
+    mass_kg: &[f64],
     s: &LoopSettings,
     offsets: &[u32],
     partner: &[u32],
     cross_slot: &[u32],
-    chunk: PairChunk,
+    mut chunk: PairChunk,
 ) {
     let pair_base = offsets[chunk.first] as usize;
-    let dt = s.dt_s;
     let len = chunk.force_n.len();
     for local in 0..len {
-        chunk.force_n[local] = p[chunk.first + local].mass_kg * s.gravity_m_s2;
+        chunk.force_n[local] = mass_kg[chunk.first + local] * s.gravity_m_s2;
         chunk.torque_nm[local] = DVec3::ZERO;
     }
     chunk.partner_force_n.fill(DVec3::ZERO);
     chunk.partner_torque_nm.fill(DVec3::ZERO);
+    let mut batch = Batch::new();
     for local in 0..len {
         let i = chunk.first + local;
-        let pi = &p[i];
-        let (xi, vi, wi, ri) = (pi.position_m, pi.velocity_m_s, pi.spin_rad_s, pi.radius_m);
-        let mut force = DVec3::ZERO;
-        let mut torque = DVec3::ZERO;
+        let (xi, ri) = (p[i].position_m, p[i].radius_m);
         for k in offsets[i] as usize..offsets[i + 1] as usize {
-            let kl = k - pair_base;
             let j = partner[k] as usize;
-            let pj = &p[j];
-            let mut d = xi - pj.position_m;
+            #[cfg(target_arch = "x86_64")]
+            if let Some(&ahead) = partner.get(k + 12) {
+                let line = p.as_ptr().wrapping_add(ahead as usize) as *const i8;
+                // SAFETY: a prefetch never faults, whatever the address.
+                unsafe { core::arch::x86_64::_mm_prefetch(line, core::arch::x86_64::_MM_HINT_T0) };
+            }
+            let mut d = xi - p[j].position_m;
             if PERIODIC {
                 if let Some(pb) = s.periodic {
                     d = pb.minimum_image(d);
                 }
             }
-            let rj = pj.radius_m;
-            let rsum = ri + rj;
+            let rsum = ri + p[j].radius_m;
             let dist_sq = d.length_squared();
-            if dist_sq >= rsum * rsum {
-                chunk.shear_m[kl] = DVec3::ZERO;
-                if ROLLING == rolling_tag::EPSD {
-                    chunk.rolling_nm[kl] = DVec3::ZERO;
-                }
-                continue;
+            // Branch-free: the touch pattern is too irregular to predict. A pair apart has
+            // ended its contact (if any) and its history with it; a touching one joins the batch.
+            let touching = dist_sq < rsum * rsum;
+            let keep = if touching { 1.0 } else { 0.0 };
+            let kl = k - pair_base;
+            chunk.shear_m[kl] *= keep;
+            if ROLLING == rolling_tag::EPSD {
+                chunk.rolling_nm[kl] *= keep;
             }
-            let dist = dist_sq.sqrt();
-            // One division, not glam's three.
-            let n = d * (1.0 / dist);
-            let overlap = rsum - dist;
-            let lever_i = ri - 0.5 * overlap;
-            let lever_j = rj - 0.5 * overlap;
-            let radius_eff = ri * rj / rsum;
-            let mass_eff = 1.0 / (pi.inv_mass_per_kg + pj.inv_mass_per_kg);
-            let wj = pj.spin_rad_s;
-            let v_rel = vi - pj.velocity_m_s - (lever_i * wi + lever_j * wj).cross(n);
-            let law = s.laws.law(pi.material, pj.material);
-            let c = hertz_mindlin::<TANGENTIAL>(
-                law,
-                n,
-                overlap,
-                radius_eff,
-                mass_eff,
-                v_rel,
-                dt,
-                &mut chunk.shear_m[kl],
+            let b = batch.len;
+            batch.pair[b] = k;
+            batch.owner_local[b] = local;
+            batch.partner[b] = j;
+            for c in 0..3 {
+                batch.separation[c][b] = d[c];
+            }
+            batch.dist_sq[b] = dist_sq;
+            batch.len += touching as usize;
+            if batch.len == LANES {
+                evaluate_batch::<TANGENTIAL, ROLLING>(
+                    p, s, cross_slot, pair_base, &mut chunk, &batch,
+                );
+                batch.len = 0;
+            }
+        }
+    }
+    if batch.len > 0 {
+        evaluate_batch::<TANGENTIAL, ROLLING>(p, s, cross_slot, pair_base, &mut chunk, &batch);
+    }
+}
+
+/// Forces of one batch of touching pairs, added to owners and partners in lane order.
+#[inline(always)]
+fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8>(
+    p: &[Kinematics],
+    s: &LoopSettings,
+    cross_slot: &[u32],
+    pair_base: usize,
+    chunk: &mut PairChunk,
+    batch: &Batch,
+) {
+    let count = batch.len;
+    let mut lanes = ContactLanes::<LANES>::default();
+    let mut lever_i = [0.0; LANES];
+    let mut lever_j = [0.0; LANES];
+    let mut spin_i = [[0.0; LANES]; 3];
+    let mut spin_j = [[0.0; LANES]; 3];
+    let mut dsq = [0.0; LANES];
+    let mut sep = [[0.0; LANES]; 3];
+    let mut radius_i = [0.0; LANES];
+    let mut radius_j = [0.0; LANES];
+    let mut inv_mass_sum = [0.0; LANES];
+    let mut velocity = [[0.0; LANES]; 3];
+    // Gather (lanes past `count` repeat lane 0 so that they stay finite; they are not used).
+    for l in 0..LANES {
+        let b = if l < count { l } else { 0 };
+        let (pi, pj) = (&p[chunk.first + batch.owner_local[b]], &p[batch.partner[b]]);
+        let law = s.laws.law(pi.material, pj.material);
+        lanes.set_law(l, law);
+        let dv = pi.velocity_m_s() - pj.velocity_m_s();
+        let (wi, wj) = (pi.spin_rad_s(), pj.spin_rad_s());
+        for c in 0..3 {
+            sep[c][l] = batch.separation[c][b];
+            velocity[c][l] = dv[c];
+            spin_i[c][l] = wi[c];
+            spin_j[c][l] = wj[c];
+            lanes.shear_m[c][l] = chunk.shear_m[batch.pair[b] - pair_base][c];
+        }
+        dsq[l] = batch.dist_sq[b];
+        radius_i[l] = pi.radius_m;
+        radius_j[l] = pj.radius_m;
+        inv_mass_sum[l] = pi.inv_mass_per_kg() + pj.inv_mass_per_kg();
+    }
+    // Geometry and contact-point velocity, lane-wise.
+    for l in 0..LANES {
+        let dist = dsq[l].sqrt();
+        let inv_dist = 1.0 / dist;
+        let n = [
+            sep[0][l] * inv_dist,
+            sep[1][l] * inv_dist,
+            sep[2][l] * inv_dist,
+        ];
+        let rsum = radius_i[l] + radius_j[l];
+        let overlap = rsum - dist;
+        let li = radius_i[l] - 0.5 * overlap;
+        let lj = radius_j[l] - 0.5 * overlap;
+        lever_i[l] = li;
+        lever_j[l] = lj;
+        lanes.overlap_m[l] = overlap;
+        lanes.radius_eff_m[l] = radius_i[l] * radius_j[l] / rsum;
+        lanes.mass_eff_kg[l] = 1.0 / inv_mass_sum[l];
+        // v_rel = vi − vj − (li ωi + lj ωj) × n
+        let w = [
+            li * spin_i[0][l] + lj * spin_j[0][l],
+            li * spin_i[1][l] + lj * spin_j[1][l],
+            li * spin_i[2][l] + lj * spin_j[2][l],
+        ];
+        let wxn = [
+            w[1] * n[2] - w[2] * n[1],
+            w[2] * n[0] - w[0] * n[2],
+            w[0] * n[1] - w[1] * n[0],
+        ];
+        for c in 0..3 {
+            lanes.normal[c][l] = n[c];
+            lanes.velocity_m_s[c][l] = velocity[c][l] - wxn[c];
+        }
+    }
+    lanes.evaluate::<TANGENTIAL>(s.dt_s);
+    // Scatter, in lane order.
+    for l in 0..count {
+        let k = batch.pair[l];
+        let kl = k - pair_base;
+        let i_local = batch.owner_local[l];
+        let j = batch.partner[l];
+        let (pi, pj) = (&p[chunk.first + i_local], &p[j]);
+        let n = DVec3::new(lanes.normal[0][l], lanes.normal[1][l], lanes.normal[2][l]);
+        let ft = DVec3::new(
+            lanes.tangential_n[0][l],
+            lanes.tangential_n[1][l],
+            lanes.tangential_n[2][l],
+        );
+        let normal_n = lanes.normal_n[l];
+        let f = normal_n * n + ft;
+        let mut torque_i = DVec3::ZERO;
+        let mut torque_j = DVec3::ZERO;
+        if TANGENTIAL {
+            chunk.shear_m[kl] = DVec3::new(
+                lanes.shear_m[0][l],
+                lanes.shear_m[1][l],
+                lanes.shear_m[2][l],
             );
-            let f = c.normal_n * n + c.tangential_n;
-            let mut torque_i = DVec3::ZERO;
-            let mut torque_j = DVec3::ZERO;
-            if TANGENTIAL {
-                let arm = -n.cross(c.tangential_n);
-                torque_i = lever_i * arm;
-                torque_j = lever_j * arm;
-            }
+            let arm = -n.cross(ft);
+            torque_i = lever_i[l] * arm;
+            torque_j = lever_j[l] * arm;
+        }
+        if ROLLING != rolling_tag::NONE {
+            let law = s.laws.law(pi.material, pj.material);
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
-                let m = law.rolling_friction * c.normal_n.abs();
-                torque_i -= (m * lever_i) * pi.spin_direction;
-                torque_j -= (m * lever_j) * pj.spin_direction;
-            } else if ROLLING == rolling_tag::EPSD {
-                let inertia_i = 1.4 * pi.mass_kg * ri * ri;
-                let inertia_j = 1.4 * pj.mass_kg * rj * rj;
+                let m = law.rolling_friction * normal_n.abs();
+                torque_i -= (m * lever_i[l]) * pi.spin_direction();
+                torque_j -= (m * lever_j[l]) * pj.spin_direction();
+            } else {
+                let (ri, rj) = (pi.radius_m, pj.radius_m);
+                let inertia_i = 1.4 * pi.mass_kg() * ri * ri;
+                let inertia_j = 1.4 * pj.mass_kg() * rj * rj;
+                let contact = ContactForce {
+                    normal_n,
+                    tangential_n: ft,
+                    normal_stiffness_n_per_m: lanes.normal_stiffness_n_per_m[l],
+                };
                 let m = epsd_torque(
                     law,
                     s.rolling_damping_ratio,
                     n,
-                    &c,
-                    radius_eff,
-                    wi - wj,
+                    &contact,
+                    lanes.radius_eff_m[l],
+                    pi.spin_rad_s() - pj.spin_rad_s(),
                     inertia_i * inertia_j / (inertia_i + inertia_j),
-                    dt,
+                    s.dt_s,
                     &mut chunk.rolling_nm[kl],
                 );
                 torque_i += m;
                 torque_j -= m;
             }
-            force += f;
-            torque += torque_i;
-            let j_local = j.wrapping_sub(chunk.first);
-            if j_local < len {
-                chunk.force_n[j_local] -= f;
-                chunk.torque_nm[j_local] += torque_j;
-            } else {
-                let slot = cross_slot[k] as usize - chunk.cross_base;
-                chunk.partner_force_n[slot] = -f;
-                chunk.partner_torque_nm[slot] = torque_j;
-            }
         }
-        chunk.force_n[local] += force;
-        chunk.torque_nm[local] += torque;
+        chunk.force_n[i_local] += f;
+        chunk.torque_nm[i_local] += torque_i;
+        let j_local = j.wrapping_sub(chunk.first);
+        if j_local < chunk.force_n.len() {
+            chunk.force_n[j_local] -= f;
+            chunk.torque_nm[j_local] += torque_j;
+        } else {
+            let slot = cross_slot[k] as usize - chunk.cross_base;
+            chunk.partner_force_n[slot] = -f;
+            chunk.partner_torque_nm[slot] = torque_j;
+        }
     }
 }

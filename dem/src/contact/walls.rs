@@ -28,10 +28,10 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
 ) {
     let (xi, vi, wi, ri, mi) = (
         pi.position_m,
-        pi.velocity_m_s,
-        pi.spin_rad_s,
+        pi.velocity_m_s(),
+        pi.spin_rad_s(),
         pi.radius_m,
-        pi.mass_kg,
+        pi.mass_kg(),
     );
     let mut touches = Touches::new();
     for (c, &w) in candidate_wall.iter().enumerate() {
@@ -57,7 +57,7 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
             let mut rolling_torque = DVec3::ZERO;
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
                 rolling_torque =
-                    -(law.rolling_friction * cf.normal_n.abs() * lever) * pi.spin_direction;
+                    -(law.rolling_friction * cf.normal_n.abs() * lever) * pi.spin_direction();
             } else if ROLLING == rolling_tag::EPSD {
                 rolling_torque = epsd_torque(
                     law,
