@@ -1,6 +1,6 @@
 //! Bodies: the rigid frames that walls are attached to, moved by the caller between steps.
 
-use glam::{DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 
 /// Pose and velocity of a body at one instant, world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -58,6 +58,54 @@ impl BodyState {
     #[inline]
     pub fn point_velocity(&self, world: DVec3) -> DVec3 {
         self.velocity_m_s + self.spin_rad_s.cross(world - self.position_m)
+    }
+}
+
+/// A body state prepared for many point transforms (the contact loop): the rotation as a
+/// matrix, and skipped altogether for the identity orientation.
+#[derive(Clone, Copy, Debug)]
+pub struct BodyFrame {
+    /// The state it was made from.
+    pub state: BodyState,
+    rotation: DMat3,
+    identity: bool,
+}
+
+impl BodyFrame {
+    /// The frame of `state`.
+    pub fn new(state: BodyState) -> Self {
+        Self {
+            state,
+            rotation: DMat3::from_quat(state.orientation),
+            identity: state.orientation == DQuat::IDENTITY,
+        }
+    }
+
+    /// A world point in the body's local frame, m.
+    #[inline(always)]
+    pub fn to_local(&self, world: DVec3) -> DVec3 {
+        let r = world - self.state.position_m;
+        if self.identity {
+            r
+        } else {
+            self.rotation.transpose() * r
+        }
+    }
+
+    /// A local direction in the world frame.
+    #[inline(always)]
+    pub fn rotate_to_world(&self, local: DVec3) -> DVec3 {
+        if self.identity {
+            local
+        } else {
+            self.rotation * local
+        }
+    }
+
+    /// A local point in the world frame, m.
+    #[inline(always)]
+    pub fn to_world(&self, local: DVec3) -> DVec3 {
+        self.state.position_m + self.rotate_to_world(local)
     }
 }
 

@@ -10,7 +10,7 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::body::{BodyMotion, BodyState, Wrench};
+use crate::body::{BodyFrame, BodyMotion, BodyState, Wrench};
 use crate::contact::pairs::{owner_pass, LoopSettings, PairChunk};
 use crate::contact::walls::particle_walls;
 use crate::contact::{rolling_tag, Features, Kinematics, RollingModel};
@@ -112,7 +112,21 @@ pub struct StepReport {
     pub substeps: u64,
 }
 
-type ForcesFn = fn(&mut Dem, kick: bool);
+/// What the force pass does after the forces, per particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Finish {
+    /// Nothing (the first force evaluation of a run).
+    Nothing,
+    /// The second half kick of the sub-step.
+    Kick,
+    /// The second half kick, then the next sub-step's first half kick and drift (fused to save
+    /// a pass over the particles).
+    KickAndDrift,
+}
+
+/// A force pass specialised for a scene's features; returns the largest displacement since the
+/// last build, m, when it drifted (NaN for a non-finite state), else 0.
+type ForcesFn = fn(&mut Dem, Finish) -> f64;
 
 /// Scratch arrays reused by every step (not part of the state: recomputed each step).
 #[derive(Clone, Debug, Default)]
@@ -123,6 +137,8 @@ struct Scratch {
     kinematics: Vec<Kinematics>,
     wall_wrench: Vec<Wrench>,
     bodies_now: Vec<BodyState>,
+    /// `bodies_now` prepared for the contact loop.
+    frames_now: Vec<BodyFrame>,
 }
 
 /// The DEM solver of one scene.
@@ -452,17 +468,24 @@ impl Dem {
         if !self.state.forces_computed {
             self.scratch.bodies_now = self.state.bodies.clone();
             self.rebuild();
-            (self.forces)(self, false);
+            (self.forces)(self, Finish::Nothing);
             self.state.forces_computed = true;
         }
+        // Displacement of a drift already done by the previous sub-step's fused force pass.
+        let mut drifted_m: Option<f64> = None;
         for k in 0..substeps {
-            self.apply_outlets_and_factories()?;
+            if drifted_m.is_none() {
+                self.apply_outlets_and_factories()?;
+            }
             let elapsed = (k + 1) as f64 * dt;
             self.scratch.bodies_now.clear();
             self.scratch
                 .bodies_now
                 .extend(motions.iter().map(|m| m.at(elapsed)));
-            let moved_m = self.kick_and_drift();
+            let moved_m = match drifted_m.take() {
+                Some(m) => m,
+                None => self.kick_and_drift(),
+            };
             if !moved_m.is_finite() {
                 return Err(self.non_finite_error());
             }
@@ -472,11 +495,23 @@ impl Dem {
             {
                 self.rebuild();
             }
-            (self.forces)(self, true);
+            // Fuse the next drift into this pass unless the interval ends or sources act first.
+            let fuse = k + 1 < substeps && !self.sources_due(self.state.time_s + dt);
+            let moved_next_m = (self.forces)(
+                self,
+                if fuse {
+                    Finish::KickAndDrift
+                } else {
+                    Finish::Kick
+                },
+            );
             self.reduce_wall_wrench(&mut impulse, dt);
             self.state.bodies.clone_from(&self.scratch.bodies_now);
             self.state.step += 1;
             self.state.time_s += dt;
+            if fuse {
+                drifted_m = Some(moved_next_m);
+            }
         }
         for w in &mut impulse {
             *w = Wrench {
@@ -524,26 +559,29 @@ impl Dem {
                 let mut max_sq = 0.0f64;
                 for k in 0..x.len() {
                     let i = first + k;
-                    v[k] += (half * p.inv_mass_per_kg[i]) * p.force_n[i];
-                    w[k] += (half * p.inv_inertia_per_kg_m2[i]) * p.torque_nm[i];
-                    x[k] += dt * v[k];
-                    let d = (x[k] - build[i]).length_squared();
-                    // NaN must win the reduction, so test with a comparison that NaN fails.
-                    if d > max_sq || d.is_nan() {
-                        max_sq = d;
-                    }
-                    kin[k] = Kinematics::new(
-                        x[k],
-                        v[k],
-                        w[k],
-                        p.radius_m[i],
-                        p.inv_mass_per_kg[i],
-                        p.material[i],
+                    let d = half_kick_and_drift(
+                        Constants::of(
+                            &p.inv_mass_per_kg,
+                            &p.inv_inertia_per_kg_m2,
+                            &p.radius_m,
+                            &p.material,
+                            i,
+                        ),
+                        p.force_n[i],
+                        p.torque_nm[i],
+                        build[i],
+                        half,
+                        dt,
+                        &mut x[k],
+                        &mut v[k],
+                        &mut w[k],
+                        &mut kin[k],
                     );
+                    max_sq = nan_max(max_sq, d);
                 }
                 max_sq
             })
-            .reduce(|| 0.0, |a, b| if a > b || a.is_nan() { a } else { b });
+            .reduce(|| 0.0, nan_max);
         max_sq.sqrt()
     }
 
@@ -745,6 +783,27 @@ impl Dem {
         self.state.outlets.iter().map(|o| o.removed_kg()).collect()
     }
 
+    /// Whether factories and outlets act at the sub-step starting at `time_s`, `step`.
+    fn due_sources(&self, time_s: f64, step: u64) -> (bool, bool) {
+        // Half a step of tolerance so that an insertion time on a step boundary is not
+        // missed by round-off in the accumulated time.
+        let now_s = time_s + 0.5 * self.config.dt_s;
+        let factory_due = self
+            .factory_specs
+            .iter()
+            .zip(&self.state.factories)
+            .any(|(spec, st)| st.next_time_s(spec).is_some_and(|t| t <= now_s));
+        let outlet_due =
+            !self.outlet_specs.is_empty() && (factory_due || step % OUTLET_INTERVAL_STEPS == 0);
+        (factory_due, outlet_due)
+    }
+
+    /// True when a factory or an outlet acts at the sub-step starting at `time_s` (the next one).
+    fn sources_due(&self, time_s: f64) -> bool {
+        let (factory, outlet) = self.due_sources(time_s, self.state.step + 1);
+        factory || outlet
+    }
+
     /// At the start of a sub-step: when a factory is due, or every [`OUTLET_INTERVAL_STEPS`]
     /// sub-steps when there are outlets, removes what the outlets hold and then inserts what the
     /// due factories owe. When particles changed, the neighbour lists are rebuilt at once
@@ -754,16 +813,8 @@ impl Dem {
         if self.factory_specs.is_empty() && self.outlet_specs.is_empty() {
             return Ok(());
         }
-        // Half a step of tolerance so that an insertion time on a step boundary is not
-        // missed by round-off in the accumulated time.
+        let (factory_due, outlet_due) = self.due_sources(self.state.time_s, self.state.step);
         let now_s = self.state.time_s + 0.5 * self.config.dt_s;
-        let factory_due = self
-            .factory_specs
-            .iter()
-            .zip(&self.state.factories)
-            .any(|(spec, st)| st.next_time_s(spec).is_some_and(|t| t <= now_s));
-        let outlet_due = !self.outlet_specs.is_empty()
-            && (factory_due || self.state.step % OUTLET_INTERVAL_STEPS == 0);
         if !factory_due && !outlet_due {
             return Ok(());
         }
@@ -835,8 +886,8 @@ fn split_at_ends<T>(mut data: &mut [T], ends: impl Iterator<Item = usize>) -> Ve
 /// the scene's features; with `kick`, the second half kick follows.
 fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(
     dem: &mut Dem,
-    kick: bool,
-) {
+    finish: Finish,
+) -> f64 {
     let s = &mut dem.state;
     let p = &mut s.particles;
     let n = p.len();
@@ -902,29 +953,44 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let wall_ends = || chunk_ends().map(|e| wall_offsets[e] as usize);
     let history = split_at_ends(&mut wl.history, wall_ends());
     let wrench = split_at_ends(&mut dem.scratch.wall_wrench, wall_ends());
-    let mut velocity = split_at_ends(&mut p.velocity_m_s, chunk_ends());
-    let mut spin = split_at_ends(&mut p.spin_rad_s, chunk_ends());
-    let kinematics = &dem.scratch.kinematics;
-    let (inv_mass, inv_inertia) = (&p.inv_mass_per_kg, &p.inv_inertia_per_kg_m2);
+    let position = split_at_ends(&mut p.position_m, chunk_ends());
+    let velocity = split_at_ends(&mut p.velocity_m_s, chunk_ends());
+    let spin = split_at_ends(&mut p.spin_rad_s, chunk_ends());
+    let kinematics = split_at_ends(&mut dem.scratch.kinematics, chunk_ends());
+    let build = &s.build_positions_m;
+    let (inv_mass, inv_inertia, radius, material) = (
+        &p.inv_mass_per_kg,
+        &p.inv_inertia_per_kg_m2,
+        &p.radius_m,
+        &p.material,
+    );
     let pforce = &dem.scratch.partner_force_n;
     let ptorque = &dem.scratch.partner_torque_nm;
     let rev_offsets = &pairs.reverse_offsets;
     let rev_slot = &pairs.reverse_slot;
     let walls = &dem.walls;
-    let bodies = &dem.scratch.bodies_now;
-    let half = 0.5 * dem.config.dt_s;
+    dem.scratch.frames_now.clear();
+    dem.scratch
+        .frames_now
+        .extend(dem.scratch.bodies_now.iter().map(|b| BodyFrame::new(*b)));
+    let bodies = &dem.scratch.frames_now;
+    let dt = dem.config.dt_s;
+    let half = 0.5 * dt;
     let wall_candidate = &wl.wall;
     force
-        .par_iter_mut()
-        .zip(torque.par_iter_mut())
-        .zip(velocity.par_iter_mut())
-        .zip(spin.par_iter_mut())
+        .into_par_iter()
+        .zip(torque)
+        .zip(position)
+        .zip(velocity)
+        .zip(spin)
+        .zip(kinematics)
         .zip(history)
         .zip(wrench)
         .enumerate()
-        .for_each(|(c, (((((f, t), v), w), hist), wr))| {
+        .map(|(c, (((((((f, t), x), v), w), kin), hist), wr))| {
             let first = c * chunk_len;
             let wall_base = wall_offsets[first] as usize;
+            let mut max_sq = 0.0f64;
             for k in 0..f.len() {
                 let i = first + k;
                 let mut fi = f[k];
@@ -937,7 +1003,7 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
                 if w1 > w0 {
                     // The packed data holds this step's velocities (the kick comes after).
                     particle_walls::<TANGENTIAL, ROLLING>(
-                        &kinematics[i],
+                        &kin[k],
                         &settings,
                         walls,
                         bodies,
@@ -950,10 +1016,90 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
                 }
                 f[k] = fi;
                 t[k] = ti;
-                if kick {
-                    v[k] += (half * inv_mass[i]) * fi;
-                    w[k] += (half * inv_inertia[i]) * ti;
+                if finish == Finish::Nothing {
+                    continue;
+                }
+                let c = Constants::of(inv_mass, inv_inertia, radius, material, i);
+                v[k] += (half * c.inv_mass_per_kg) * fi;
+                w[k] += (half * c.inv_inertia_per_kg_m2) * ti;
+                if finish == Finish::KickAndDrift {
+                    let d = half_kick_and_drift(
+                        c,
+                        fi,
+                        ti,
+                        build[i],
+                        half,
+                        dt,
+                        &mut x[k],
+                        &mut v[k],
+                        &mut w[k],
+                        &mut kin[k],
+                    );
+                    max_sq = nan_max(max_sq, d);
                 }
             }
-        });
+            max_sq
+        })
+        .reduce(|| 0.0, nan_max)
+        .sqrt()
+}
+
+/// The larger of two squared displacements; NaN wins, so a non-finite state is never missed.
+#[inline(always)]
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a > b || a.is_nan() {
+        a
+    } else {
+        b
+    }
+}
+
+/// The fixed properties of one particle that the integrator needs.
+#[derive(Clone, Copy)]
+struct Constants {
+    inv_mass_per_kg: f64,
+    inv_inertia_per_kg_m2: f64,
+    radius_m: f64,
+    material: u16,
+}
+
+impl Constants {
+    #[inline(always)]
+    fn of(
+        inv_mass: &[f64],
+        inv_inertia: &[f64],
+        radius: &[f64],
+        material: &[u16],
+        i: usize,
+    ) -> Self {
+        Self {
+            inv_mass_per_kg: inv_mass[i],
+            inv_inertia_per_kg_m2: inv_inertia[i],
+            radius_m: radius[i],
+            material: material[i],
+        }
+    }
+}
+
+/// First half kick with `force`/`torque`, drift, and the refresh of the packed contact data of
+/// one particle; returns its squared displacement since the last build, m².
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn half_kick_and_drift(
+    c: Constants,
+    force_n: DVec3,
+    torque_nm: DVec3,
+    build_position_m: DVec3,
+    half_dt_s: f64,
+    dt_s: f64,
+    x: &mut DVec3,
+    v: &mut DVec3,
+    w: &mut DVec3,
+    kin: &mut Kinematics,
+) -> f64 {
+    *v += (half_dt_s * c.inv_mass_per_kg) * force_n;
+    *w += (half_dt_s * c.inv_inertia_per_kg_m2) * torque_nm;
+    *x += dt_s * *v;
+    *kin = Kinematics::new(*x, *v, *w, c.radius_m, c.inv_mass_per_kg, c.material);
+    (*x - build_position_m).length_squared()
 }

@@ -101,17 +101,13 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     chunk.partner_force_n.fill(DVec3::ZERO);
     chunk.partner_torque_nm.fill(DVec3::ZERO);
     let mut batch = Batch::new();
+    // Reused by every batch: each one rewrites all its inputs.
+    let mut lanes = ContactLanes::<LANES>::default();
     for local in 0..len {
         let i = chunk.first + local;
         let (xi, ri) = (p[i].position_m, p[i].radius_m);
         for k in offsets[i] as usize..offsets[i + 1] as usize {
             let j = partner[k] as usize;
-            #[cfg(target_arch = "x86_64")]
-            if let Some(&ahead) = partner.get(k + 12) {
-                let line = p.as_ptr().wrapping_add(ahead as usize) as *const i8;
-                // SAFETY: a prefetch never faults, whatever the address.
-                unsafe { core::arch::x86_64::_mm_prefetch(line, core::arch::x86_64::_MM_HINT_T0) };
-            }
             let mut d = xi - p[j].position_m;
             if PERIODIC {
                 if let Some(pb) = s.periodic {
@@ -140,14 +136,16 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             batch.len += touching as usize;
             if batch.len == LANES {
                 evaluate_batch::<TANGENTIAL, ROLLING>(
-                    p, s, cross_slot, pair_base, &mut chunk, &batch,
+                    p, s, cross_slot, pair_base, &mut chunk, &batch, &mut lanes,
                 );
                 batch.len = 0;
             }
         }
     }
     if batch.len > 0 {
-        evaluate_batch::<TANGENTIAL, ROLLING>(p, s, cross_slot, pair_base, &mut chunk, &batch);
+        evaluate_batch::<TANGENTIAL, ROLLING>(
+            p, s, cross_slot, pair_base, &mut chunk, &batch, &mut lanes,
+        );
     }
 }
 
@@ -160,9 +158,9 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8>(
     pair_base: usize,
     chunk: &mut PairChunk,
     batch: &Batch,
+    lanes: &mut ContactLanes<LANES>,
 ) {
     let count = batch.len;
-    let mut lanes = ContactLanes::<LANES>::default();
     let mut lever_i = [0.0; LANES];
     let mut lever_j = [0.0; LANES];
     let mut spin_i = [[0.0; LANES]; 3];

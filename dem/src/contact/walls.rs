@@ -5,7 +5,7 @@ use glam::DVec3;
 use super::law::{epsd_torque, hertz_mindlin};
 use super::pairs::LoopSettings;
 use super::{rolling_tag, Kinematics};
-use crate::body::{BodyState, Wrench};
+use crate::body::{BodyFrame, Wrench};
 use crate::neighbor::WallHistory;
 use crate::wall::Touches;
 use crate::Wall;
@@ -19,7 +19,7 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
     pi: &Kinematics,
     s: &LoopSettings,
     walls: &[Wall],
-    bodies: &[BodyState],
+    bodies: &[BodyFrame],
     candidate_wall: &[u32],
     history: &mut [WallHistory],
     wrench_out: &mut [Wrench],
@@ -36,17 +36,18 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
     let mut touches = Touches::new();
     for (c, &w) in candidate_wall.iter().enumerate() {
         let wall = &walls[w as usize];
-        let body = &bodies[wall.body];
+        let frame = &bodies[wall.body];
+        let body = &frame.state;
         touches.clear();
-        wall.shape.touches(body.to_local(xi), ri, &mut touches);
+        wall.shape.touches(frame.to_local(xi), ri, &mut touches);
         let old = history[c];
         // Old entries already taken over by a touch on another element (bit k: entry k).
         let mut taken = 0u32;
         let mut new = WallHistory::default();
         let mut wrench = Wrench::default();
         for t in touches.as_slice() {
-            let n = body.orientation * t.normal;
-            let point = body.to_world(t.point);
+            let n = frame.rotate_to_world(t.normal);
+            let point = frame.to_world(t.point);
             let lever = ri - t.overlap_m;
             let v_rel = vi - lever * wi.cross(n) - body.point_velocity(point);
             let law = s.laws.law(pi.material, wall.material);
