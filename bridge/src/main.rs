@@ -68,9 +68,12 @@ enum Bench {
         /// Worker threads.
         #[arg(long, default_value_t = 1)]
         threads: usize,
-        /// Particle-steps per size.
-        #[arg(long, default_value_t = 4e7)]
+        /// Particle-steps per size and round.
+        #[arg(long, default_value_t = 8e7)]
         particle_steps: f64,
+        /// Rounds over all sizes (medians are reported).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
     },
 }
 
@@ -111,7 +114,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             Bench::Scaling {
                 threads,
                 particle_steps,
-            } => scaling::run_cli(threads, particle_steps),
+                repeats,
+            } => scaling::run_cli(threads, particle_steps, repeats),
         },
     }
 }

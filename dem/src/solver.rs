@@ -91,7 +91,9 @@ pub struct DemState {
     pub rebuilds: u64,
     pairs: PairList,
     wall_list: WallList,
-    build_positions_m: Vec<DVec3>,
+    /// Positions at the last build, rounded to f32 (6e-8 relative: nothing next to the skin),
+    /// to halve what the displacement check streams.
+    build_positions_m: Vec<glam::Vec3>,
     build_bodies: Vec<BodyState>,
     /// Current slot → slot at the last build, after insertions or deletions since it.
     slot_map: Option<Vec<u32>>,
@@ -702,7 +704,9 @@ impl Dem {
                 p.material[i],
             )
         }));
-        s.build_positions_m.clone_from(&s.particles.position_m);
+        s.build_positions_m.clear();
+        s.build_positions_m
+            .extend(s.particles.position_m.iter().map(|x| x.as_vec3()));
         s.build_bodies.clone_from(bodies);
         s.rebuilds += 1;
         let n_cross = s.pairs.cross_count();
@@ -1089,7 +1093,7 @@ fn half_kick_and_drift(
     c: Constants,
     force_n: DVec3,
     torque_nm: DVec3,
-    build_position_m: DVec3,
+    build_position_m: glam::Vec3,
     half_dt_s: f64,
     dt_s: f64,
     x: &mut DVec3,
@@ -1101,5 +1105,5 @@ fn half_kick_and_drift(
     *w += (half_dt_s * c.inv_inertia_per_kg_m2) * torque_nm;
     *x += dt_s * *v;
     *kin = Kinematics::new(*x, *v, *w, c.radius_m, c.inv_mass_per_kg, c.material);
-    (*x - build_position_m).length_squared()
+    (*x - build_position_m.as_dvec3()).length_squared()
 }

@@ -615,3 +615,59 @@ fn dense_scene_state_snapshot_restores_bit_for_bit() {
         assert_eq!(first.2.to_bits(), again.2.to_bits());
     });
 }
+
+/// Two ore spheres meeting head-on across a periodic boundary (period along x, each sphere just
+/// inside one end of the cell): the collision is the same as without the boundary. Restitution
+/// e = 0.5 within 0.5 % of the input, and the final velocities equal those of the same
+/// collision away from any boundary to 1e-9 relative (only the rounding of the positions
+/// differs).
+#[test]
+fn collision_across_a_periodic_boundary_matches_the_free_one() {
+    with_threads(1, || {
+        let e = 0.5;
+        let (mut free, _) = head_on_pair(e, 0.3, 1.0, 0.2);
+        let (template, _) = head_on_pair(e, 0.3, 1.0, 0.2);
+        let dt = template.config().dt_s;
+        let (lo, hi) = (-0.025, 0.025);
+        let mut periodic_config = config(dt, DVec3::ZERO);
+        periodic_config.periodic = Some(hpgr_dem::Periodic {
+            axis: 0,
+            lo_m: lo,
+            hi_m: hi,
+        });
+        let mut periodic = Dem::new(
+            periodic_config,
+            ore_and_steel(interaction(e, 0.3, 0.0)),
+            vec![fixed_body("none")],
+            vec![],
+        )
+        .unwrap();
+        // Sphere 0 (moving +x) sits just below the top of the cell, sphere 1 (moving −x) just
+        // above the bottom: they meet through the boundary.
+        let p = template.particles();
+        let x = RADIUS_M + 0.5 * GAP_M;
+        for (k, at) in [(0, hi - x), (1, lo + x)] {
+            periodic
+                .add_particle(&sphere(
+                    RADIUS_M,
+                    ORE,
+                    DVec3::new(at, 0.0, 0.0),
+                    p.velocity_m_s[k],
+                ))
+                .unwrap();
+        }
+        let steps = MAX_STEPS;
+        free.advance(steps as f64 * dt).unwrap();
+        periodic.advance(steps as f64 * dt).unwrap();
+        let (vf, vp) = (
+            &free.particles().velocity_m_s,
+            &periodic.particles().velocity_m_s,
+        );
+        let achieved = (vp[1].x - vp[0].x) / 1.0;
+        assert!(relative_error(achieved, e) < 0.005, "achieved {achieved}");
+        for k in 0..2 {
+            let diff = (vf[k] - vp[k]).length() / vf[k].length();
+            assert!(diff < 1e-9, "particle {k}: {:?} vs {:?}", vf[k], vp[k]);
+        }
+    });
+}

@@ -79,39 +79,54 @@ fn tiles_for(n: usize) -> (usize, usize) {
     }
 }
 
-/// `hpgr bench scaling`: cost per particle-step at 2·10⁴, 10⁵ and 10⁶ particles (sizes in
-/// increasing order, so the peak RSS read after the largest is that run's), and the peak RSS per
-/// particle of the 10⁶ bed. Prints one JSON line.
-pub fn run_cli(threads: usize, particle_steps: f64) -> Result<()> {
+/// `hpgr bench scaling`: cost per particle-step at 2·10⁴, 10⁵ and 10⁶ particles, `repeats`
+/// rounds of all three sizes in increasing order (so the machine's drift affects every size
+/// alike), medians reported; and the peak RSS per particle of the 10⁶ bed (the largest run sets
+/// the process peak). Prints one JSON line.
+pub fn run_cli(threads: usize, particle_steps: f64, repeats: usize) -> Result<()> {
     let tile = dense_bed::read_bed()?;
-    let mut rows = Vec::new();
-    let only_big = std::env::var("HPGR_ONLY_BIG").is_ok();
-    for (nx, ny) in [(1, 1), (5, 1), (10, 5)] {
-        if only_big && nx < 10 {
-            continue;
+    let sizes = [(1, 1), (5, 1), (10, 5)];
+    let beds: Vec<Vec<BedParticle>> = sizes
+        .iter()
+        .map(|&(nx, ny)| tiled_bed(&tile, nx, ny))
+        .collect();
+    let mut costs = vec![Vec::new(); sizes.len()];
+    for round in 0..repeats.max(1) {
+        for (b, bed) in beds.iter().enumerate() {
+            let steps = ((particle_steps / bed.len() as f64).round() as u64).max(20);
+            let (cost, pairs) = cost_per_particle_step(bed, steps, threads)?;
+            eprintln!(
+                "round {round}: {} particles, {steps} steps: {:.1} ns per particle-step, {pairs} pairs",
+                bed.len(),
+                cost * 1e9,
+            );
+            costs[b].push(cost);
         }
-        let bed = tiled_bed(&tile, nx, ny);
-        let steps = ((particle_steps / bed.len() as f64).round() as u64).max(20);
-        let (cost, pairs) = cost_per_particle_step(&bed, steps, threads)?;
-        let rss = peak_rss_bytes()?;
-        eprintln!(
-            "{} particles, {steps} steps: {:.1} ns per particle-step, {pairs} pairs, peak RSS {:.0} MiB",
-            bed.len(),
-            cost * 1e9,
-            rss as f64 / (1024.0 * 1024.0)
-        );
-        rows.push((bed.len(), cost, rss));
     }
-    let base = rows[0].1;
-    let (n_big, _, rss_big) = rows[2];
+    let rss = peak_rss_bytes()?;
+    let median_ns: Vec<f64> = costs
+        .into_iter()
+        .map(|c| dense_bed::median(c) * 1e9)
+        .collect();
+    let n_big = beds[2].len();
+    eprintln!(
+        "peak RSS {:.0} MiB ({:.0} bytes per particle of the largest bed)",
+        rss as f64 / (1024.0 * 1024.0),
+        rss as f64 / n_big as f64
+    );
     println!(
         "{}",
         json!({
             "threads": threads,
-            "ns_per_particle_step": rows.iter().map(|r| (r.0.to_string(), json!(r.1 * 1e9))).collect::<serde_json::Map<_, _>>(),
-            "cost_ratio_1e5": rows[1].1 / base,
-            "cost_ratio_1e6": rows[2].1 / base,
-            "peak_rss_bytes_per_particle_1e6": rss_big as f64 / n_big as f64,
+            "repeats": repeats.max(1),
+            "median_ns_per_particle_step": beds
+                .iter()
+                .zip(&median_ns)
+                .map(|(bed, ns)| (bed.len().to_string(), json!(ns)))
+                .collect::<serde_json::Map<_, _>>(),
+            "cost_ratio_1e5": median_ns[1] / median_ns[0],
+            "cost_ratio_1e6": median_ns[2] / median_ns[0],
+            "peak_rss_bytes_per_particle_1e6": rss as f64 / n_big as f64,
         })
     );
     Ok(())

@@ -49,6 +49,23 @@ pub struct PairChunk<'a> {
     pub cross_base: usize,
 }
 
+/// How many pairs ahead the sweep asks for a partner's cache line.
+const PREFETCH_AHEAD: usize = 16;
+
+/// Asks the CPU to fetch the packed data of the partner `ahead` (when there is one): in large
+/// scenes partners are often outside the caches and the sweep would wait for each.
+#[inline(always)]
+fn prefetch(p: &[Kinematics], ahead: Option<&u32>) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(&j) = ahead {
+        let line = p.as_ptr().wrapping_add(j as usize) as *const i8;
+        // SAFETY: a prefetch is only a hint: it never faults and changes no state.
+        unsafe { core::arch::x86_64::_mm_prefetch(line, core::arch::x86_64::_MM_HINT_T0) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, ahead);
+}
+
 /// Contacts evaluated side by side (SIMD width of AVX-512 in f64; two AVX2 or four SSE2 steps).
 const LANES: usize = 8;
 
@@ -108,6 +125,7 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         let (xi, ri) = (p[i].position_m, p[i].radius_m);
         for k in offsets[i] as usize..offsets[i + 1] as usize {
             let j = partner[k] as usize;
+            prefetch(p, partner.get(k + PREFETCH_AHEAD));
             let mut d = xi - p[j].position_m;
             if PERIODIC {
                 if let Some(pb) = s.periodic {
