@@ -709,12 +709,6 @@ impl Dem {
             .extend(s.particles.position_m.iter().map(|x| x.as_vec3()));
         s.build_bodies.clone_from(bodies);
         s.rebuilds += 1;
-        let n_cross = s.pairs.cross_count();
-        self.scratch.partner_force_n.resize(n_cross, DVec3::ZERO);
-        self.scratch.partner_torque_nm.resize(n_cross, DVec3::ZERO);
-        self.scratch
-            .wall_wrench
-            .resize(s.wall_list.len(), Wrench::default());
     }
 
     fn reduce_wall_wrench(&self, impulse: &mut [Wrench], dt: f64) {
@@ -905,6 +899,13 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         periodic: dem.config.periodic,
         gravity_m_s2: dem.config.gravity_m_s2,
     };
+    // Scratch follows the lists (also after `set_state` restored older ones).
+    let n_cross = s.pairs.cross_count();
+    dem.scratch.partner_force_n.resize(n_cross, DVec3::ZERO);
+    dem.scratch.partner_torque_nm.resize(n_cross, DVec3::ZERO);
+    dem.scratch
+        .wall_wrench
+        .resize(s.wall_list.len(), Wrench::default());
     let pairs = &mut s.pairs;
     let offsets = &pairs.offsets;
     let pair_ends = || chunk_ends().map(|e| offsets[e] as usize);

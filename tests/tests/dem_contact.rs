@@ -606,6 +606,11 @@ fn dense_scene_state_snapshot_restores_bit_for_bit() {
         dem.advance(half).unwrap();
         let snapshot = dem.get_state();
         let first = dem.advance(half).unwrap();
+        // Rebuilds in between make the restored lists differ from the current ones.
+        assert!(
+            dem.rebuild_count() > snapshot.rebuilds,
+            "no rebuild after the snapshot"
+        );
         let first = (state_bits(&dem), wrench_bits(&first), dem.time_s());
         dem.set_state(snapshot).unwrap();
         let again = dem.advance(half).unwrap();
