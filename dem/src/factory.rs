@@ -23,7 +23,8 @@ use std::collections::HashMap;
 use glam::DVec3;
 
 use crate::particles::NewParticle;
-use crate::region::{Region, SplitMix64};
+use crate::region::Region;
+use crate::rng::SplitMix64;
 use crate::DemError;
 
 /// Rejected centre draws after which a particle is given up for this insertion time.

@@ -15,6 +15,7 @@ pub mod neighbor;
 pub mod outlet;
 pub mod particles;
 pub mod region;
+pub mod rng;
 pub mod solver;
 pub mod timestep;
 pub mod wall;

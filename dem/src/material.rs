@@ -184,14 +184,6 @@ impl MaterialTable {
         self.materials.is_empty()
     }
 
-    /// Index of the material called `name`.
-    pub fn index_of(&self, name: &str) -> Option<u16> {
-        self.materials
-            .iter()
-            .position(|m| m.name == name)
-            .map(|i| i as u16)
-    }
-
     /// True when any pair has friction (else the tangential model is left out of the kernel).
     pub fn any_friction(&self) -> bool {
         self.laws.iter().any(|l| l.friction > 0.0)

@@ -97,7 +97,7 @@ impl Batch {
 /// Pass one over the owners of `chunk`; `offsets`/`partner` are the pair list's CSR and
 /// `cross_slot` its partner-buffer slots.
 ///
-/// Pairs that touch are collected into batches of [`LANES`] and evaluated lane-wise; results
+/// Pairs that touch are collected into batches of `LANES` and evaluated lane-wise; results
 /// are then added in batch order, which depends on the pair list alone.
 #[inline(never)]
 pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(

@@ -247,6 +247,7 @@ fn wrap_index(c: isize, d: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::SplitMix64;
 
     #[test]
     fn spread_bits_interleaves() {
@@ -256,26 +257,24 @@ mod tests {
 
     /// Every pair closer than r_i + r_j + skin is visited exactly once, for a wide size range.
     fn check_against_brute_force(periodic: Option<Periodic>) {
-        let mut seed = 12345u64;
-        let mut rand = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = SplitMix64::new(12345);
         let n = 600;
         let mut pos = Vec::new();
         let mut rad = Vec::new();
         for _ in 0..n {
-            let mut p = DVec3::new(rand() * 0.1, rand() * 0.05, rand() * 0.08);
+            let mut p = DVec3::new(
+                rng.next_f64() * 0.1,
+                rng.next_f64() * 0.05,
+                rng.next_f64() * 0.08,
+            );
             if let Some(pb) = periodic {
                 p = pb.wrap(p);
             }
             pos.push(p);
-            rad.push(if rand() < 0.3 {
+            rad.push(if rng.next_f64() < 0.3 {
                 0.0006
             } else {
-                0.004 * (0.7 + 0.3 * rand())
+                0.004 * (0.7 + 0.3 * rng.next_f64())
             });
         }
         let skin = 0.0016;

@@ -111,32 +111,8 @@ impl Flange {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn close3(a: DVec3, b: DVec3, tol: f64) {
-        assert!((a - b).length() <= tol, "{a} vs {b}");
-    }
-
-    fn close(a: f64, b: f64, tol: f64) {
-        assert!((a - b).abs() <= tol, "{a} vs {b}");
-    }
-
-    /// A deterministic pseudo-random generator (SplitMix64), uniform in [0, 1).
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        }
-
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * self.next()
-        }
-    }
+    use crate::rng::SplitMix64;
+    use crate::wall::test_support::{close, close3};
 
     fn flange() -> Flange {
         Flange::new(0.5, 0.2, 0.6).unwrap()
@@ -213,32 +189,32 @@ mod tests {
     #[test]
     fn bound_exact_and_rotation_invariant() {
         let f = flange();
-        let mut rng = Rng(3);
+        let mut rng = SplitMix64::new(3);
         for _ in 0..20_000 {
             let p = DVec3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(0.0, 1.0),
-                rng.range(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(0.0, 1.0),
+                rng.uniform(-1.0, 1.0),
             );
             let bound = f.distance_bound(p);
             // The touch of a large sphere reports the same (exact) distance.
             let t = one_touch(&f, p, 10.0);
             close(10.0 - t.overlap_m, bound, 1e-13);
-            let angle = rng.range(0.0, std::f64::consts::TAU);
+            let angle = rng.uniform(0.0, std::f64::consts::TAU);
             let rotated = glam::DQuat::from_rotation_y(angle) * p;
             close(f.distance_bound(rotated), bound, 1e-13);
         }
         // Against sampled annulus points.
         for _ in 0..100 {
             let p = DVec3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(0.0, 1.0),
-                rng.range(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(0.0, 1.0),
+                rng.uniform(-1.0, 1.0),
             );
             let bound = f.distance_bound(p);
             for _ in 0..1000 {
-                let r = rng.range(0.2, 0.6);
-                let a = rng.range(0.0, std::f64::consts::TAU);
+                let r = rng.uniform(0.2, 0.6);
+                let a = rng.uniform(0.0, std::f64::consts::TAU);
                 let q = DVec3::new(r * a.cos(), 0.5, r * a.sin());
                 assert!(bound <= p.distance(q) + 1e-15);
             }

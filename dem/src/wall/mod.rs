@@ -13,6 +13,8 @@ pub mod plane;
 pub mod polygon;
 pub mod roll;
 pub mod stl;
+#[cfg(test)]
+pub(crate) mod test_support;
 
 use glam::DVec3;
 

@@ -82,14 +82,7 @@ impl Plane {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn close3(a: DVec3, b: DVec3, tol: f64) {
-        assert!((a - b).length() <= tol, "{a} vs {b}");
-    }
-
-    fn close(a: f64, b: f64, tol: f64) {
-        assert!((a - b).abs() <= tol, "{a} vs {b}");
-    }
+    use crate::wall::test_support::{close, close3};
 
     fn floor() -> Plane {
         // A tilted plane through (1, 2, 3) so the test exercises the general case.

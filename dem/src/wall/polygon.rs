@@ -204,32 +204,8 @@ impl ConvexPolygon {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn close3(a: DVec3, b: DVec3, tol: f64) {
-        assert!((a - b).length() <= tol, "{a} vs {b}");
-    }
-
-    fn close(a: f64, b: f64, tol: f64) {
-        assert!((a - b).abs() <= tol, "{a} vs {b}");
-    }
-
-    /// A deterministic pseudo-random generator (SplitMix64), uniform in [0, 1).
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        }
-
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * self.next()
-        }
-    }
+    use crate::rng::SplitMix64;
+    use crate::wall::test_support::{close, close3};
 
     /// The unit square [0,1]×[0,1] in the plane z = 2, clockwise seen from +z.
     fn square() -> ConvexPolygon {
@@ -394,12 +370,12 @@ mod tests {
             DVec3::new(0.0, 2.0, 0.0),
         ])
         .unwrap();
-        let mut rng = Rng(7);
+        let mut rng = SplitMix64::new(7);
         for _ in 0..20_000 {
             let p = DVec3::new(
-                rng.range(-4.0, 4.0),
-                rng.range(-4.0, 4.0),
-                rng.range(-4.0, 4.0),
+                rng.uniform(-4.0, 4.0),
+                rng.uniform(-4.0, 4.0),
+                rng.uniform(-4.0, 4.0),
             );
             let exact = p.distance(poly.closest_point(p));
             assert!(poly.distance_bound(p) <= exact + 1e-12, "at {p}");
@@ -419,18 +395,23 @@ mod tests {
             DVec3::new(0.5, 1.5, 0.75),
         ];
         let poly = ConvexPolygon::new(&verts).unwrap();
-        let mut rng = Rng(11);
+        let mut rng = SplitMix64::new(11);
         for _ in 0..200 {
             let p = DVec3::new(
-                rng.range(-2.0, 4.0),
-                rng.range(-2.0, 4.0),
-                rng.range(-2.0, 2.0),
+                rng.uniform(-2.0, 4.0),
+                rng.uniform(-2.0, 4.0),
+                rng.uniform(-2.0, 2.0),
             );
             let exact = p.distance(poly.closest_point(p));
             let mut sampled = f64::INFINITY;
             for _ in 0..2000 {
                 // Random convex combination of the vertices lies in the polygon.
-                let w: [f64; 4] = [rng.next(), rng.next(), rng.next(), rng.next()];
+                let w: [f64; 4] = [
+                    rng.next_f64(),
+                    rng.next_f64(),
+                    rng.next_f64(),
+                    rng.next_f64(),
+                ];
                 let s: f64 = w.iter().sum();
                 let q = (0..4).map(|i| verts[i] * (w[i] / s)).sum::<DVec3>();
                 sampled = sampled.min(p.distance(q));

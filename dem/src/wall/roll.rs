@@ -794,33 +794,9 @@ fn check_spacing(pattern: &StudPattern, rows: &[StudRow]) -> Result<(), String> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::SplitMix64;
+    use crate::wall::test_support::{close, close3};
     use glam::DQuat;
-
-    fn close3(a: DVec3, b: DVec3, tol: f64) {
-        assert!((a - b).length() <= tol, "{a} vs {b}");
-    }
-
-    fn close(a: f64, b: f64, tol: f64) {
-        assert!((a - b).abs() <= tol, "{a} vs {b}");
-    }
-
-    /// A deterministic pseudo-random generator (SplitMix64), uniform in [0, 1).
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        }
-
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * self.next()
-        }
-    }
 
     /// Unit radial direction at azimuth `theta_rad`.
     fn radial(theta_rad: f64) -> DVec3 {
@@ -999,9 +975,9 @@ mod tests {
             }
         }
         samples.push(*outline.last().unwrap());
-        let mut rng = Rng(5);
+        let mut rng = SplitMix64::new(5);
         for _ in 0..300 {
-            let p = DVec2::new(rng.range(0.0, 0.8), rng.range(-0.8, 0.8));
+            let p = DVec2::new(rng.uniform(0.0, 0.8), rng.uniform(-0.8, 0.8));
             let c = roll.closest_2d(p);
             let sampled = samples
                 .iter()
@@ -1224,7 +1200,7 @@ mod tests {
 
     #[test]
     fn stud_search_matches_brute_force() {
-        let mut rng = Rng(99);
+        let mut rng = SplitMix64::new(99);
         let rolls = [
             studded(true),
             studded(false),
@@ -1242,10 +1218,10 @@ mod tests {
         for roll in &rolls {
             let env = roll.envelope_radius_m();
             for _ in 0..20_000 {
-                let theta = rng.range(-PI, PI);
-                let rho = rng.range(0.6 * env, 1.1 * env);
-                let y = rng.range(-0.45, 0.45);
-                let radius = rng.range(0.001, 0.04);
+                let theta = rng.uniform(-PI, PI);
+                let rho = rng.uniform(0.6 * env, 1.1 * env);
+                let y = rng.uniform(-0.45, 0.45);
+                let radius = rng.uniform(0.001, 0.04);
                 let centre = radial(theta) * rho + DVec3::Y * y;
                 let found = all_touches(roll, centre, radius);
                 let mut expected = brute_force(roll, centre, radius);
@@ -1263,14 +1239,14 @@ mod tests {
 
     #[test]
     fn bound_is_below_true_distance_and_rotation_invariant() {
-        let mut rng = Rng(1234);
+        let mut rng = SplitMix64::new(1234);
         let rolls = [cylinder(), worn(), studded(true)];
         for roll in &rolls {
             for _ in 0..20_000 {
                 let p = DVec3::new(
-                    rng.range(-0.7, 0.7),
-                    rng.range(-0.7, 0.7),
-                    rng.range(-0.7, 0.7),
+                    rng.uniform(-0.7, 0.7),
+                    rng.uniform(-0.7, 0.7),
+                    rng.uniform(-0.7, 0.7),
                 );
                 let bound = roll.distance_bound(p);
                 // True distance: base surface and every stud, each exactly.
@@ -1295,7 +1271,7 @@ mod tests {
                 if base < 0.0 {
                     assert!(bound <= base + 1e-14, "at {p}: {bound} > {base}");
                 }
-                let angle = rng.range(0.0, TAU);
+                let angle = rng.uniform(0.0, TAU);
                 let rotated = DQuat::from_rotation_y(angle) * p;
                 close(roll.distance_bound(rotated), bound, 1e-14);
             }
@@ -1309,12 +1285,12 @@ mod tests {
         close(cylinder().envelope_radius_m(), 0.5, 1e-15);
         // No stud point is farther from the axis.
         let s = roll.studs.as_ref().unwrap();
-        let mut rng = Rng(8);
+        let mut rng = SplitMix64::new(8);
         for _ in 0..10_000 {
             let p = DVec3::new(
-                rng.range(-0.6, 0.6),
-                rng.range(-0.4, 0.4),
-                rng.range(-0.6, 0.6),
+                rng.uniform(-0.6, 0.6),
+                rng.uniform(-0.4, 0.4),
+                rng.uniform(-0.6, 0.6),
             );
             let rho = p.x.hypot(p.z);
             if rho > roll.envelope_radius_m() {
