@@ -63,6 +63,21 @@ enum Bench {
         #[arg(long, default_value_t = 1)]
         repeats: usize,
     },
+    /// Cost of a bed with 1.2 mm fragments beside the feed sizes, against the plain bed.
+    Fragments {
+        /// Worker threads.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// One particle in this many is replaced by fragments.
+        #[arg(long, default_value_t = 20)]
+        every: usize,
+        /// Steps per run.
+        #[arg(long, default_value_t = 1000)]
+        steps: u64,
+        /// Runs per bed (medians are reported).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+    },
     /// Cost per particle-step and memory from 2·10⁴ to 10⁶ particles.
     Scaling {
         /// Worker threads.
@@ -111,6 +126,12 @@ fn dispatch(cli: Cli) -> Result<()> {
                 steps,
                 repeats,
             } => dense_bed::run_cli(peer, steps, repeats),
+            Bench::Fragments {
+                threads,
+                every,
+                steps,
+                repeats,
+            } => scaling::fragments_cli(threads, every, steps, repeats),
             Bench::Scaling {
                 threads,
                 particle_steps,

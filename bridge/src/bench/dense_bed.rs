@@ -56,14 +56,17 @@ pub fn read_bed() -> Result<Vec<BedParticle>> {
     Ok(bed)
 }
 
+/// Time step of the benchmark, s.
+pub const DT_S: f64 = 2.0e-6;
+
 /// The benchmark scene: ore bed, five steel planes, Hertz–Mindlin with constant-torque rolling
 /// friction, dt 2 µs, skin 1.6 mm.
 pub fn build(bed: &[BedParticle]) -> Result<Dem> {
-    build_in_box(bed, 0.1, 0.1)
+    build_in_box(bed, 0.1, 0.1, DT_S)
 }
 
-/// The benchmark scene with side walls at x = ±`half_x_m`, y = ±`half_y_m`.
-pub fn build_in_box(bed: &[BedParticle], half_x_m: f64, half_y_m: f64) -> Result<Dem> {
+/// The benchmark scene with side walls at x = ±`half_x_m`, y = ±`half_y_m` and time step `dt_s`.
+pub fn build_in_box(bed: &[BedParticle], half_x_m: f64, half_y_m: f64, dt_s: f64) -> Result<Dem> {
     let ore = Material {
         name: "ore".into(),
         density_kg_m3: 3011.0,
@@ -93,7 +96,7 @@ pub fn build_in_box(bed: &[BedParticle], half_x_m: f64, half_y_m: f64) -> Result
     })?;
     let config = DemConfig {
         gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
-        dt_s: 2.0e-6,
+        dt_s,
         skin_m: 0.0016,
         rolling: RollingModel::ConstantTorque,
         periodic: None,
