@@ -1,5 +1,7 @@
 //! hpgr-bridge: the co-simulation master of hpgr-cosim, its scenes, and the `hpgr` command line.
 
 pub mod bench;
+pub mod hydraulics;
 pub mod run;
 pub mod scene;
+pub mod springs;
