@@ -9,8 +9,8 @@ use glam::DVec3;
 use hpgr_dem::{Dem, RollingModel};
 use hpgr_tests::{
     config, effective_modulus_pa, fixed_body, interaction, ore, ore_and_steel, plane_wall,
-    relative_error, sphere, sphere_mass_kg, steel, track_contact, with_threads, ElasticHertz,
-    GRAVITY_M_S2, ORE, STEEL,
+    relative_error, sphere, sphere_mass_kg, steel, track_contact, with_threads, ContactRecord,
+    ElasticHertz, GRAVITY_M_S2, ORE, STEEL,
 };
 
 /// Sphere radius of the impact tests, m.
@@ -107,24 +107,7 @@ fn head_on_spheres_match_elastic_hertz() {
         let record = track_contact(&mut dem, MAX_STEPS, pair_overlap_m, |d, _| {
             d.particles().force_n[0].length()
         });
-        let (e_overlap, e_force, e_time) = (
-            relative_error(record.max_overlap_m, hertz.max_overlap_m()),
-            relative_error(record.peak_force_n, hertz.peak_force_n()),
-            relative_error(record.contact_time_s(), hertz.contact_time_s()),
-        );
-        println!(
-            "pair: δmax {:.6e} m vs {:.6e} ({e_overlap:.2e}), Fmax {:.6} N vs {:.6} ({e_force:.2e}), \
-             t_c {:.6e} s vs {:.6e} ({e_time:.2e})",
-            record.max_overlap_m,
-            hertz.max_overlap_m(),
-            record.peak_force_n,
-            hertz.peak_force_n(),
-            record.contact_time_s(),
-            hertz.contact_time_s()
-        );
-        assert!(e_overlap < 0.01, "max overlap off by {e_overlap:.3e}");
-        assert!(e_force < 0.01, "peak force off by {e_force:.3e}");
-        assert!(e_time < 0.01, "contact time off by {e_time:.3e}");
+        assert_matches_elastic_hertz("pair", &record, &hertz);
     });
 }
 
@@ -138,25 +121,34 @@ fn sphere_on_plane_matches_elastic_hertz() {
         let record = track_contact(&mut dem, MAX_STEPS, floor_overlap_m, |_, r| {
             -r.wrench[0].force_n.z
         });
-        let (e_overlap, e_force, e_time) = (
-            relative_error(record.max_overlap_m, hertz.max_overlap_m()),
-            relative_error(record.peak_force_n, hertz.peak_force_n()),
-            relative_error(record.contact_time_s(), hertz.contact_time_s()),
-        );
-        println!(
-            "wall: δmax {:.6e} m vs {:.6e} ({e_overlap:.2e}), Fmax {:.6} N vs {:.6} ({e_force:.2e}), \
-             t_c {:.6e} s vs {:.6e} ({e_time:.2e})",
-            record.max_overlap_m,
-            hertz.max_overlap_m(),
-            record.peak_force_n,
-            hertz.peak_force_n(),
-            record.contact_time_s(),
-            hertz.contact_time_s()
-        );
-        assert!(e_overlap < 0.01, "max overlap off by {e_overlap:.3e}");
-        assert!(e_force < 0.01, "peak force off by {e_force:.3e}");
-        assert!(e_time < 0.01, "contact time off by {e_time:.3e}");
+        assert_matches_elastic_hertz("wall", &record, &hertz);
     });
+}
+
+/// Asserts that a tracked contact's max overlap, peak force and contact time are each within
+/// 1 % of elastic Hertz, printing the comparison under `label`.
+fn assert_matches_elastic_hertz(label: &str, record: &ContactRecord, hertz: &ElasticHertz) {
+    let (e_overlap, e_force, e_time) = (
+        relative_error(record.max_overlap_m, hertz.max_overlap_m()),
+        relative_error(record.peak_force_n, hertz.peak_force_n()),
+        relative_error(record.contact_time_s(), hertz.contact_time_s()),
+    );
+    println!(
+        "{label}: δmax {:.6e} m vs {:.6e} ({e_overlap:.2e}), Fmax {:.6} N vs {:.6} ({e_force:.2e}), \
+         t_c {:.6e} s vs {:.6e} ({e_time:.2e})",
+        record.max_overlap_m,
+        hertz.max_overlap_m(),
+        record.peak_force_n,
+        hertz.peak_force_n(),
+        record.contact_time_s(),
+        hertz.contact_time_s()
+    );
+    assert!(
+        e_overlap < 0.01,
+        "{label}: max overlap off by {e_overlap:.3e}"
+    );
+    assert!(e_force < 0.01, "{label}: peak force off by {e_force:.3e}");
+    assert!(e_time < 0.01, "{label}: contact time off by {e_time:.3e}");
 }
 
 /// Input restitution coefficients of the restitution tests.
