@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod hydraulics;
+pub mod record;
 pub mod run;
 pub mod scene;
 pub mod springs;

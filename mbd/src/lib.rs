@@ -16,8 +16,12 @@
 
 pub mod analytic;
 pub mod contract;
+pub mod models;
+pub mod process;
+pub mod rapier;
 
 pub use analytic::AnalyticRoll;
+pub use models::ModelKind;
 pub use contract::{
     Causality, CoSimulationUnit, LifeCycle, MbdError, ModelDescription, StepOutcome, UnitState,
     Variable,
