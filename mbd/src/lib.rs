@@ -16,13 +16,14 @@
 
 pub mod analytic;
 pub mod contract;
+pub mod floating_roll;
 pub mod models;
 pub mod process;
 pub mod rapier;
 
 pub use analytic::AnalyticRoll;
-pub use models::ModelKind;
 pub use contract::{
     Causality, CoSimulationUnit, LifeCycle, MbdError, ModelDescription, StepOutcome, UnitState,
     Variable,
 };
+pub use models::ModelKind;

@@ -263,6 +263,7 @@ fn unequal_cylinders_skew_the_roll() {
         (vr::BEARING_SPACING_M, b),
         (vr::X_MIN_M, -1.0),
         (vr::X_INITIAL_M, 0.0),
+        (vr::SKEW_LIMIT_RAD, 1.0),
     ]);
     u.set_real(
         &[vr::CYLINDER_FORCE_DS_N, vr::CYLINDER_FORCE_NDS_N],
@@ -349,4 +350,97 @@ fn state_round_trip_is_bit_identical() {
     assert_eq!(get(&u, vr::BED_FORCE_X_N), 0.9e6);
     let second = run(&mut u, t);
     assert_eq!(first, second);
+}
+
+/// A skew moment beyond the limit: the roll settles on the skew stop, where the stop moment
+/// balances the applied one, M = k_stop (b/2)² (|ψ| − ψ_max); the end gaps follow g0 + x ± (L/2)ψ.
+#[test]
+fn skew_stop_holds_the_roll_and_gaps_follow_the_pose() {
+    let (b, l, k, limit, g0) = (0.72, 0.32, 1e10, 0.002, 0.005);
+    let moment = 2.0e5;
+    let mut u = stepping_unit(&[
+        (vr::BEARING_SPACING_M, b),
+        (vr::ROLL_LENGTH_M, l),
+        (vr::STOP_STIFFNESS_N_PER_M, k),
+        (vr::SKEW_LIMIT_RAD, limit),
+        (vr::GAP_AT_X0_M, g0),
+        (vr::X_MIN_M, -1.0),
+    ]);
+    u.set_real(&[vr::BED_MOMENT_Z_N_M], &[moment]).unwrap();
+    let h = 1e-3;
+    for i in 0..400 {
+        u.do_step(i as f64 * h, h).unwrap();
+    }
+    let psi = get(&u, vr::PSI_RAD);
+    let want = limit + moment / (k * (b / 2.0) * (b / 2.0));
+    assert!(((psi - want) / want).abs() <= 1e-9, "psi {psi} vs {want}");
+    let stop = get(&u, vr::SKEW_STOP_MOMENT_MEAN_N_M);
+    assert!(
+        ((stop + moment) / moment).abs() <= 1e-6,
+        "stop moment {stop}"
+    );
+    let x = get(&u, vr::X_M);
+    assert_eq!(get(&u, vr::GAP_DS_M), g0 + x + l / 2.0 * psi);
+    assert_eq!(get(&u, vr::GAP_NDS_M), g0 + x - l / 2.0 * psi);
+    // With skew held, the same moment does nothing.
+    let mut held = stepping_unit(&[(vr::SKEW_FREE, 0.0), (vr::X_MIN_M, -1.0)]);
+    held.set_real(&[vr::BED_MOMENT_Z_N_M], &[moment]).unwrap();
+    held.do_step(0.0, h).unwrap();
+    assert_eq!(get(&held, vr::PSI_RAD), 0.0);
+}
+
+/// A free spin under a bed torque above the bearing friction accelerates at (T − T_f)/I_y; below
+/// it, a roll at rest creeps no faster than ω_reg T / T_f. A driven spin keeps its rate.
+#[test]
+fn free_spin_follows_bed_torque_and_bearing_friction() {
+    let (i_y, t_f, reg) = (375.0, 500.0, 1e-3);
+    let common = [
+        (vr::SPIN_DRIVEN, 0.0),
+        (vr::SPIN_INERTIA_KG_M2, i_y),
+        (vr::BEARING_FRICTION_TORQUE_N_M, t_f),
+        (vr::BEARING_FRICTION_REGULARISATION_RAD_PER_S, reg),
+        (vr::SPIN_RATE_INITIAL_RAD_PER_S, 1.0),
+        (vr::X_MIN_M, -1.0),
+    ];
+    let mut u = stepping_unit(&common);
+    let torque = 2000.0;
+    u.set_real(&[vr::BED_TORQUE_SPIN_N_M], &[torque]).unwrap();
+    let h = 1e-3;
+    for i in 0..100 {
+        u.do_step(i as f64 * h, h).unwrap();
+    }
+    let t = 100.0 * h;
+    let want = 1.0 + (torque - t_f) / i_y * t;
+    let omega = get(&u, vr::SPIN_RATE_RAD_PER_S);
+    assert!(
+        (omega - want).abs() <= 1e-12 * want,
+        "omega {omega} vs {want}"
+    );
+    let angle = get(&u, vr::SPIN_ANGLE_RAD);
+    let want_angle = t + 0.5 * (torque - t_f) / i_y * t * t;
+    assert!(
+        (angle - want_angle).abs() <= 1e-12,
+        "angle {angle} vs {want_angle}"
+    );
+
+    let mut at_rest = stepping_unit(&[common[0], common[1], common[2], common[3], common[5]]);
+    at_rest
+        .set_real(&[vr::BED_TORQUE_SPIN_N_M], &[200.0])
+        .unwrap();
+    for i in 0..1000 {
+        at_rest.do_step(i as f64 * h, h).unwrap();
+    }
+    let creep = get(&at_rest, vr::SPIN_RATE_RAD_PER_S);
+    assert!(
+        creep > 0.0 && creep <= reg * 200.0 / t_f * (1.0 + 1e-9),
+        "creep {creep}"
+    );
+
+    let mut driven = stepping_unit(&[(vr::SPIN_RATE_INITIAL_RAD_PER_S, 1.0), (vr::X_MIN_M, -1.0)]);
+    driven
+        .set_real(&[vr::BED_TORQUE_SPIN_N_M], &[torque])
+        .unwrap();
+    driven.do_step(0.0, 0.5).unwrap();
+    assert_eq!(get(&driven, vr::SPIN_RATE_RAD_PER_S), 1.0);
+    assert!((get(&driven, vr::SPIN_ANGLE_RAD) - 0.5).abs() <= 1e-12);
 }
