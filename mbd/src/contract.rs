@@ -295,6 +295,19 @@ fn list_states(states: &[LifeCycle]) -> String {
         .join(" or ")
 }
 
+fn stderr_tail_text(lines: &[String]) -> String {
+    if lines.is_empty() {
+        "; it wrote nothing to stderr".to_string()
+    } else {
+        let mut s = String::from("; the last lines it wrote to stderr:");
+        for line in lines {
+            s.push_str("\n    ");
+            s.push_str(line);
+        }
+        s
+    }
+}
+
 /// Errors of the co-simulation contract and its models. A call that returns an error leaves the
 /// unit as it was before the call.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -390,6 +403,31 @@ pub enum MbdError {
         expected: String,
         /// The snapshot's model name.
         found: String,
+    },
+    /// The process behind a `process` unit failed: it could not be started, exited, gave no
+    /// answer in time, or wrote something that is not the protocol. Its process is killed and the
+    /// unit answers every later call with this same error.
+    #[error(
+        "MBD process `{program}` failed during `{call}`: {problem}{}",
+        stderr_tail_text(.stderr_tail)
+    )]
+    Process {
+        /// The program the unit runs.
+        program: String,
+        /// The call in progress, e.g. `"do_step"`; while starting: `"spawn"`, `"hello"` (the
+        /// handshake) or `"describe"`.
+        call: &'static str,
+        /// What went wrong.
+        problem: crate::process::ProcessProblem,
+        /// The last lines the process wrote to stderr, oldest first (empty if none).
+        stderr_tail: Vec<String>,
+    },
+    /// An error of the unit behind a process that has no structured form on the wire, as its
+    /// text.
+    #[error("{message}")]
+    Remote {
+        /// The error's text, as the server wrote it.
+        message: String,
     },
 }
 

@@ -6,21 +6,25 @@ use std::str::FromStr;
 
 use crate::analytic::AnalyticRoll;
 use crate::contract::CoSimulationUnit;
+use crate::rapier::RapierRoll;
 
 /// An in-process model of the floating roll.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ModelKind {
+    /// [`RapierRoll`] (the default): the floating roll as a rapier3d-f64 rigid body.
+    Rapier,
     /// [`AnalyticRoll`]: the reference integrator of the floating-roll equations.
     Analytic,
 }
 
 impl ModelKind {
-    /// Every model, in the order `--help` lists them.
-    pub const ALL: &'static [ModelKind] = &[ModelKind::Analytic];
+    /// Every model, in the order `--help` lists them; the first is the default.
+    pub const ALL: &'static [ModelKind] = &[ModelKind::Rapier, ModelKind::Analytic];
 
     /// The name used on the command line and in scenes.
     pub fn name(self) -> &'static str {
         match self {
+            ModelKind::Rapier => "rapier",
             ModelKind::Analytic => "analytic",
         }
     }
@@ -28,6 +32,7 @@ impl ModelKind {
     /// A new unit of this model, in state `Instantiated`.
     pub fn instantiate(self) -> Box<dyn CoSimulationUnit> {
         match self {
+            ModelKind::Rapier => Box::new(RapierRoll::new()),
             ModelKind::Analytic => Box::new(AnalyticRoll::new()),
         }
     }
@@ -49,7 +54,10 @@ impl FromStr for ModelKind {
             .find(|k| k.name() == s)
             .ok_or_else(|| {
                 let names: Vec<_> = ModelKind::ALL.iter().map(|k| k.name()).collect();
-                format!("unknown MBD model `{s}`: expected one of {}", names.join(", "))
+                format!(
+                    "unknown MBD model `{s}`: expected one of {}",
+                    names.join(", ")
+                )
             })
     }
 }

@@ -401,6 +401,8 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
         (vr::BEARING_FRICTION_REGULARISATION_RAD_PER_S, reg),
         (vr::SPIN_RATE_INITIAL_RAD_PER_S, 1.0),
         (vr::X_MIN_M, -1.0),
+        // Fewer sub-steps: less rounding accumulated in the 1e-12 comparisons.
+        (vr::MAX_SUBSTEP_S, 1e-5),
     ];
     let mut u = stepping_unit(&common);
     let torque = 2000.0;
@@ -423,7 +425,9 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
         "angle {angle} vs {want_angle}"
     );
 
-    let mut at_rest = stepping_unit(&[common[0], common[1], common[2], common[3], common[5]]);
+    let mut at_rest = stepping_unit(&[
+        common[0], common[1], common[2], common[3], common[5], common[6],
+    ]);
     at_rest
         .set_real(&[vr::BED_TORQUE_SPIN_N_M], &[200.0])
         .unwrap();
@@ -436,7 +440,11 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
         "creep {creep}"
     );
 
-    let mut driven = stepping_unit(&[(vr::SPIN_RATE_INITIAL_RAD_PER_S, 1.0), (vr::X_MIN_M, -1.0)]);
+    let mut driven = stepping_unit(&[
+        (vr::SPIN_RATE_INITIAL_RAD_PER_S, 1.0),
+        (vr::X_MIN_M, -1.0),
+        common[6],
+    ]);
     driven
         .set_real(&[vr::BED_TORQUE_SPIN_N_M], &[torque])
         .unwrap();
