@@ -1,6 +1,7 @@
 //! hpgr-bridge: the co-simulation master of hpgr-cosim, its scenes, and the `hpgr` command line.
 
 pub mod bench;
+pub mod cosim;
 pub mod hydraulics;
 pub mod record;
 pub mod run;
