@@ -6,8 +6,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use hpgr_bridge::bench::{dense_bed, scaling};
+use hpgr_bridge::record::RunMetadata;
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
-use hpgr_bridge::scene::{BuiltScene, Scene};
+use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene};
 use hpgr_dem::WallShape;
 
 /// HPGR simulator: DEM particle solver co-simulated with a multibody model.
@@ -20,10 +21,17 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Runs a pure-DEM scene (bodies follow their prescribed velocities).
+    /// Runs a scene: pure DEM, or coupled with the MBD unit when it has a [floating_roll].
     Run {
         /// The scene file (TOML).
         scene: PathBuf,
+        /// The MBD unit of a coupled run: rapier, analytic, process or process:MODEL (default:
+        /// the scene's [mbd] model, else rapier).
+        #[arg(long, value_name = "MODEL")]
+        mbd: Option<String>,
+        /// Record every channel to this MCAP file.
+        #[arg(long, value_name = "FILE.mcap")]
+        out: Option<PathBuf>,
         /// Run up to this simulated time instead of `simulation.duration_s`, s.
         #[arg(long, value_name = "SECONDS")]
         until: Option<f64>,
@@ -41,6 +49,11 @@ enum Command {
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
+    },
+    /// Lists a recording's channels, message counts, time range and run metadata.
+    Info {
+        /// The recording (MCAP).
+        recording: PathBuf,
     },
     /// Benchmarks.
     Bench {
@@ -62,6 +75,12 @@ enum Bench {
         /// Runs of each kind (medians are reported).
         #[arg(long, default_value_t = 1)]
         repeats: usize,
+    },
+    /// Cost of one exchange with the `hpgr-mbd` process (µs per do_step and get_real round trip).
+    Exchange {
+        /// Round trips (median and p90 are reported).
+        #[arg(long, default_value_t = 5000)]
+        round_trips: usize,
     },
     /// Cost of a bed with 1.2 mm fragments beside the feed sizes, against the plain bed.
     Fragments {
@@ -108,24 +127,35 @@ fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run {
             scene,
+            mbd,
+            out,
             until,
             threads,
             final_particles,
             summary,
         } => run_command(
             &scene,
-            until,
-            threads,
-            final_particles.as_deref(),
-            summary.as_deref(),
+            RunFlags {
+                mbd,
+                out,
+                until,
+                threads,
+                final_particles,
+                summary,
+            },
         ),
         Command::Check { scene } => check_command(&scene),
+        Command::Info { recording } => {
+            print!("{}", hpgr_bridge::record::info(&recording)?);
+            Ok(())
+        }
         Command::Bench { which } => match which {
             Bench::DenseBed {
                 peer,
                 steps,
                 repeats,
             } => dense_bed::run_cli(peer, steps, repeats),
+            Bench::Exchange { round_trips } => exchange_command(round_trips),
             Bench::Fragments {
                 threads,
                 every,
@@ -150,41 +180,73 @@ fn load(path: &Path) -> Result<BuiltScene> {
     Ok(built)
 }
 
-fn run_command(
-    path: &Path,
+/// The flags of `hpgr run`.
+struct RunFlags {
+    mbd: Option<String>,
+    out: Option<PathBuf>,
     until: Option<f64>,
     threads: Option<usize>,
-    final_particles: Option<&Path>,
-    summary_path: Option<&Path>,
-) -> Result<()> {
-    if let Some(t) = until {
+    final_particles: Option<PathBuf>,
+    summary: Option<PathBuf>,
+}
+
+fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
+    if let Some(t) = flags.until {
         if !(t.is_finite() && t >= 0.0) {
             bail!("--until must be a time ≥ 0 in seconds, got {t}");
         }
     }
-    if threads == Some(0) {
+    if flags.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
+    let mbd = flags
+        .mbd
+        .as_deref()
+        .map(|m| MbdChoice::parse(m, None))
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--mbd: {e}"))?;
     let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = threads {
+    if let Some(n) = flags.threads {
         builder = builder.num_threads(n);
     }
     let pool = builder.build().context("building the thread pool")?;
     let mut scene = load(path)?;
+    let scene_text =
+        std::fs::read(path).with_context(|| format!("reading `{}`", path.display()))?;
+    let mut metadata = RunMetadata::new();
+    metadata
+        .insert("scene_file", path.display().to_string())
+        .insert("scene", String::from_utf8_lossy(&scene_text).into_owned())
+        .insert("hpgr_version", env!("CARGO_PKG_VERSION"))
+        .insert(
+            "command_line",
+            std::env::args().collect::<Vec<_>>().join(" "),
+        )
+        .insert("threads", pool.current_num_threads().to_string());
+    let file_name = path
+        .file_name()
+        .map_or("scene.toml".into(), |n| n.to_string_lossy().into_owned());
+    metadata.attach(file_name, "application/toml", scene_text);
     let options = RunOptions {
-        until_s: until,
+        until_s: flags.until,
         progress: true,
         threads: pool.current_num_threads(),
+        mbd,
+        out: flags.out,
+        metadata,
     };
     let name = path.display().to_string();
     let summary = pool.install(|| run(&mut scene, &name, &options));
-    if let Some(out) = final_particles {
+    if let Some(out) = &flags.final_particles {
         write_final_particles(&scene, out)
             .with_context(|| format!("writing final particles to `{}`", out.display()))?;
     }
-    if let Some(out) = summary_path {
+    if let Some(out) = &flags.summary {
         std::fs::write(out, summary.to_json() + "\n")
             .with_context(|| format!("writing the summary to `{}`", out.display()))?;
+    }
+    if let Some(recording) = &summary.recording {
+        eprintln!("recorded {recording}");
     }
     if let Some(e) = &summary.error {
         bail!("{name}: run failed after {} steps: {e}", summary.steps);
@@ -197,6 +259,32 @@ fn run_command(
         summary.particles_start,
         summary.particles_end
     );
+    if let Some(c) = &summary.coupling {
+        eprintln!(
+            "  coupled with {}: {} steps ({} rejected), mean H {:.3e} s; gap DS {:.4} mm, NDS \
+             {:.4} mm; bed force {:.4e} N vs cylinders {:.4e} N; bridge + MBD {:.2} % of the DEM",
+            c.mbd,
+            c.steps_accepted,
+            c.steps_rejected,
+            c.mean_interval_s,
+            1e3 * c.final_gap_ds_m,
+            1e3 * c.final_gap_nds_m,
+            c.mean_bed_force_x_n,
+            c.mean_cylinder_force_n,
+            100.0 * c.bridge_overhead
+        );
+    }
+    Ok(())
+}
+
+fn exchange_command(round_trips: usize) -> Result<()> {
+    let program = hpgr_mbd::process::default_server_path().context(
+        "no `hpgr-mbd` next to `hpgr`: build it with `cargo build --release -p hpgr-mbd` \
+         (or set HPGR_MBD to its path)",
+    )?;
+    let args = ["--model".to_string(), "analytic".to_string()];
+    let timing = hpgr_mbd::process::measure_exchange(&program, &args, round_trips)?;
+    println!("{timing:#?}");
     Ok(())
 }
 

@@ -8,14 +8,14 @@ use hpgr_mbd::floating_roll::RollState;
 use super::bed::{Bed, BedLoad, BedState, RollMotion};
 use super::CosimError;
 
-/// The DEM solver as a [`Bed`].
+/// The DEM solver as a [`Bed`] (borrowed for the run: it stays the scene's when the run ends).
 ///
 /// The floating roll's body is posed as `position = p0 + x e_x`, `orientation = R_z(ψ) R_y(θ) q0`
 /// (p0, q0: its pose at t = 0; θ: the spin angle), with velocity `ẋ e_x` and angular velocity
 /// `ψ̇ e_z + R_z(ψ) ω e_y`. The load on the roll is the solver's impulse-averaged wrench on that
 /// body: force x, moment z about its origin (the roll centre), torque about the roll axis.
-pub struct DemBed {
-    dem: Dem,
+pub struct DemBed<'a> {
+    dem: &'a mut Dem,
     floating_body: usize,
     base_position_m: DVec3,
     base_orientation: DQuat,
@@ -23,11 +23,11 @@ pub struct DemBed {
     prescribed: Vec<(DVec3, DVec3)>,
 }
 
-impl DemBed {
+impl<'a> DemBed<'a> {
     /// The bed of `dem` whose body `floating_body` is the floating roll (at its pose at x = 0,
     /// ψ = 0 now); every other body `b` moves with `prescribed[b]`.
     pub fn new(
-        dem: Dem,
+        dem: &'a mut Dem,
         floating_body: usize,
         prescribed: Vec<(DVec3, DVec3)>,
     ) -> Result<Self, CosimError> {
@@ -52,12 +52,12 @@ impl DemBed {
 
     /// The solver.
     pub fn dem(&self) -> &Dem {
-        &self.dem
+        self.dem
     }
 
     /// The solver, mutably (between steps).
     pub fn dem_mut(&mut self) -> &mut Dem {
-        &mut self.dem
+        self.dem
     }
 
     /// Index of the floating roll's body.
@@ -78,7 +78,7 @@ impl DemBed {
     }
 }
 
-impl Bed for DemBed {
+impl Bed for DemBed<'_> {
     fn dt_s(&self) -> f64 {
         self.dem.config().dt_s
     }

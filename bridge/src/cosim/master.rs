@@ -1,6 +1,8 @@
 //! The co-simulation master: one coupling step of DESIGN.md, its orderings, input extrapolation
 //! and step-size control with rollback.
 
+use std::time::Instant;
+
 use hpgr_mbd::floating_roll::RollState;
 use hpgr_mbd::{CoSimulationUnit, MbdError, StepOutcome, UnitState};
 
@@ -184,6 +186,7 @@ pub struct CoSimulation<B: Bed> {
     settings: CouplingSettings,
     variables: RollVariables,
     history: History,
+    wall_time: WallTime,
 }
 
 impl<B: Bed> CoSimulation<B> {
@@ -251,6 +254,7 @@ impl<B: Bed> CoSimulation<B> {
                 next_steps: first_steps,
                 stats: CouplingStats::default(),
             },
+            wall_time: WallTime::default(),
         })
     }
 
@@ -335,6 +339,13 @@ impl<B: Bed> CoSimulation<B> {
     /// Takes one coupling step (retrying smaller ones after rejections when H is adaptive).
     /// On an error the units are left where the failure happened; nothing is retried.
     pub fn step(&mut self) -> Result<StepRecord, CosimError> {
+        let started = Instant::now();
+        let result = self.step_timed();
+        self.wall_time.steps_s += started.elapsed().as_secs_f64();
+        result
+    }
+
+    fn step_timed(&mut self) -> Result<StepRecord, CosimError> {
         let adaptive = matches!(self.settings.control, StepControl::Adaptive { .. });
         let mut rejections = 0;
         loop {
@@ -436,7 +447,10 @@ impl<B: Bed> CoSimulation<B> {
                 Extrapolation::Linear => now,
             },
         };
-        let bed = self.bed.advance(&motion, h_s)?;
+        let started = Instant::now();
+        let bed = self.bed.advance(&motion, h_s);
+        self.wall_time.bed_s += started.elapsed().as_secs_f64();
+        let bed = bed?;
 
         let press_at = match extrapolation {
             Extrapolation::Hold => now,
@@ -539,28 +553,53 @@ impl<B: Bed> CoSimulation<B> {
         }
     }
 
-    /// Steps until the time reaches `end_s` (within half a bed time step), calling `each` with
-    /// every accepted step's record; the last step is shortened to land on `end_s`.
+    /// Takes one step that does not go past `end_s` (the last one shortened to land on it, within
+    /// half a bed time step); `None` once the time is there.
+    pub fn step_until(&mut self, end_s: f64) -> Result<Option<StepRecord>, CosimError> {
+        let left = ((end_s - self.history.time_s) / self.bed.dt_s()).round();
+        if left < 1.0 {
+            return Ok(None);
+        }
+        let wanted = match self.settings.control {
+            StepControl::Fixed { steps } => steps,
+            StepControl::Adaptive { .. } => self.history.next_steps,
+        };
+        self.history.next_steps = wanted.min(left as u64);
+        self.step().map(Some)
+    }
+
+    /// Steps until the time reaches `end_s` (as [`CoSimulation::step_until`]), calling `each` with
+    /// every accepted step's record.
     pub fn run_until(
         &mut self,
         end_s: f64,
         mut each: impl FnMut(&Self, &StepRecord) -> Result<(), CosimError>,
     ) -> Result<(), CosimError> {
-        let dt = self.bed.dt_s();
-        loop {
-            let left = ((end_s - self.history.time_s) / dt).round();
-            if left < 1.0 {
-                return Ok(());
-            }
-            let wanted = match self.settings.control {
-                StepControl::Fixed { steps } => steps,
-                StepControl::Adaptive { .. } => self.history.next_steps,
-            };
-            self.history.next_steps = wanted.min(left as u64);
-            let record = self.step()?;
+        while let Some(record) = self.step_until(end_s)? {
             each(self, &record)?;
         }
+        Ok(())
     }
+
+    /// Wall-clock time spent so far in the bed's `advance` and in whole steps, s (not part of the
+    /// state: a rollback does not undo it).
+    pub fn wall_time(&self) -> WallTime {
+        self.wall_time
+    }
+
+    /// The bed and the MBD unit, taking the master apart.
+    pub fn into_parts(self) -> (B, Box<dyn CoSimulationUnit>) {
+        (self.bed, self.mbd)
+    }
+}
+
+/// Wall-clock time spent by a [`CoSimulation`], s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WallTime {
+    /// In the bed's `advance`.
+    pub bed_s: f64,
+    /// In whole steps (bed, press, MBD, rollbacks).
+    pub steps_s: f64,
 }
 
 /// The roll's state from the unit's outputs.

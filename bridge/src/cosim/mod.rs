@@ -17,7 +17,7 @@ pub use bed::{Bed, BedLoad, BedState, RollMotion, SpringBed};
 pub use dem_bed::DemBed;
 pub use master::{
     CoSimulation, CoSimulationState, CouplingSettings, CouplingStats, Extrapolation, Ordering,
-    StepControl, StepRecord,
+    StepControl, StepRecord, WallTime,
 };
 pub use press::{Press, PressForces, SkewController};
 

@@ -1,18 +1,28 @@
-//! Pure-DEM runs of a scene: bodies follow their prescribed constant velocities, the solver
-//! advances in intervals of `simulation.progress_interval_steps` steps, and the run ends in a
-//! [`RunSummary`] (also when the state becomes non-finite part way).
+//! Runs of a scene. A pure-DEM scene advances in intervals of
+//! `simulation.progress_interval_steps` steps with every body on its prescribed velocities; a scene
+//! with a `[floating_roll]` is a coupled run, stepped by the co-simulation master
+//! ([`crate::cosim`]) with the MBD unit of `[mbd]` (or `--mbd`). Either may be recorded to MCAP
+//! ([`recording`]). The run ends in a [`RunSummary`], also when it fails part way: the error is in
+//! the summary and the recording is finished up to the failure.
+
+pub mod recording;
+pub mod scene_view;
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use glam::DVec3;
-use hpgr_dem::{BodyMotion, BodyState, Wrench};
+use hpgr_dem::{BodyMotion, BodyState, Dem, DemError, Wrench};
+use hpgr_mbd::{CoSimulationUnit, MbdError};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use crate::cosim::{CoSimulation, CosimError, DemBed};
+use crate::record::{LogLevel, RecordError, RunMetadata};
 use crate::scene::particle_csv::final_particles_csv;
-use crate::scene::BuiltScene;
+use crate::scene::{BuiltScene, MbdChoice};
+use recording::RunRecording;
 
 /// How to run a scene.
 #[derive(Clone, Debug, Default)]
@@ -23,6 +33,32 @@ pub struct RunOptions {
     pub progress: bool,
     /// Threads of the rayon pool the run is in, for the summary (0: unknown).
     pub threads: usize,
+    /// The MBD unit of a coupled run instead of the scene's `[mbd]`.
+    pub mbd: Option<MbdChoice>,
+    /// Record the run to this MCAP file.
+    pub out: Option<PathBuf>,
+    /// Metadata and attachments of the recording.
+    pub metadata: RunMetadata,
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The DEM failed.
+    #[error("{0}")]
+    Dem(#[from] DemError),
+    /// The co-simulation failed.
+    #[error("{0}")]
+    Cosim(#[from] CosimError),
+    /// The recording failed.
+    #[error("recording: {0}")]
+    Record(#[from] RecordError),
+    /// The MBD unit could not be created.
+    #[error("creating the MBD unit: {0}")]
+    MbdStart(MbdError),
+    /// The MBD unit's variables could not be read for the recording.
+    #[error("reading the MBD unit's variables: {0}")]
+    MbdRead(MbdError),
 }
 
 /// What one factory inserted.
@@ -56,12 +92,45 @@ pub struct BodySummary {
     pub mean_rolling_torque_nm: [f64; 3],
 }
 
+/// The coupled part of a run's summary.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CouplingSummary {
+    /// The MBD unit, e.g. `rapier` or `process (rapier)`.
+    pub mbd: String,
+    /// Coupling steps accepted.
+    pub steps_accepted: u64,
+    /// Coupling steps rejected and retried smaller.
+    pub steps_rejected: u64,
+    /// Steps accepted at the smallest interval although over tolerance.
+    pub forced_accepts: u64,
+    /// Mean communication interval, s.
+    pub mean_interval_s: f64,
+    /// Roll position x at the end (positive away from the gap), m.
+    pub final_x_m: f64,
+    /// Skew angle at the end, rad.
+    pub final_psi_rad: f64,
+    /// Gap at the drive-side roll end at the end, m.
+    pub final_gap_ds_m: f64,
+    /// Gap at the non-drive-side roll end at the end, m.
+    pub final_gap_nds_m: f64,
+    /// Mean bed force on the floating roll along x over the run, N.
+    pub mean_bed_force_x_n: f64,
+    /// Mean total cylinder force over the run, N.
+    pub mean_cylinder_force_n: f64,
+    /// Wall-clock time in the DEM, s.
+    pub dem_wall_time_s: f64,
+    /// Wall-clock time in the bridge, the MBD unit and the recording (all but the DEM), s.
+    pub bridge_wall_time_s: f64,
+    /// `bridge_wall_time_s / dem_wall_time_s`.
+    pub bridge_overhead: f64,
+}
+
 /// The machine-readable result of a run (`hpgr run --summary`).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct RunSummary {
     /// The scene file.
     pub scene: String,
-    /// Steps taken by this run.
+    /// DEM steps taken by this run.
     pub steps: u64,
     /// Time step, s.
     pub dt_s: f64,
@@ -83,6 +152,10 @@ pub struct RunSummary {
     pub outlets: BTreeMap<String, OutletSummary>,
     /// Per body, by name: mean wrench over the completed intervals.
     pub bodies: BTreeMap<String, BodySummary>,
+    /// The coupled run (`null` for a pure-DEM run).
+    pub coupling: Option<CouplingSummary>,
+    /// The recording (`null` when not recorded).
+    pub recording: Option<String>,
     /// Why the run stopped early (`null` when it completed).
     pub error: Option<String>,
 }
@@ -95,96 +168,103 @@ impl RunSummary {
     }
 }
 
-/// Runs `scene` from its current time to `until_s` (or its duration) in the current rayon pool;
-/// `scene_name` labels the summary. A failure mid-run (a non-finite state) ends the run early
-/// with the message in [`RunSummary::error`]; the solver keeps the state it failed in.
-pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> RunSummary {
-    let dem = &mut scene.dem;
-    let dt = dem.config().dt_s;
-    let end_s = options.until_s.unwrap_or(scene.duration_s);
-    let total_steps = ((end_s - dem.time_s()) / dt).round().max(0.0) as u64;
-    let interval = scene.progress_interval_steps.max(1);
-    let particles_start = dem.particles().len();
-    let steps_start = dem.step_count();
-    let rebuilds_start = dem.rebuild_count();
-    let n_bodies = dem.bodies().len();
-    let mut impulse = vec![Wrench::default(); n_bodies];
-    let mut impulse_time_s = 0.0;
-    let mut error = None;
+/// The wrench impulse over a run, per body.
+struct Impulses {
+    per_body: Vec<Wrench>,
+    time_s: f64,
+}
 
-    let bar = if options.progress {
-        let bar = ProgressBar::new(total_steps);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar.enable_steady_tick(Duration::from_millis(500));
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
-    let clock = Instant::now();
-    let mut done = 0u64;
-    while done < total_steps {
-        let n = interval.min(total_steps - done);
-        let h = n as f64 * dt;
-        for (b, &(velocity, spin)) in scene.body_velocities.iter().enumerate() {
-            let state = BodyState {
-                velocity_m_s: velocity,
-                spin_rad_s: spin,
-                ..dem.bodies()[b]
-            };
-            if let Err(e) = dem.set_body_motion(b, BodyMotion::steady(state, h)) {
-                error = Some(e.to_string());
-            }
+impl Impulses {
+    fn new(bodies: usize) -> Self {
+        Self {
+            per_body: vec![Wrench::default(); bodies],
+            time_s: 0.0,
         }
-        if error.is_some() {
-            break;
-        }
-        match dem.advance(h) {
-            Ok(report) => {
-                for (acc, w) in impulse.iter_mut().zip(&report.wrench) {
-                    acc.add_scaled(w, h);
-                }
-                impulse_time_s += h;
-            }
-            Err(e) => {
-                error = Some(e.to_string());
-                break;
-            }
-        }
-        done += n;
-        bar.set_position(done);
-        bar.set_message(format!(
-            "t = {:.4} / {:.4} s, {} particles",
-            dem.time_s(),
-            end_s,
-            dem.particles().len()
-        ));
     }
-    let wall_time_s = clock.elapsed().as_secs_f64();
-    bar.finish_and_clear();
 
-    let mean = |v: DVec3| {
-        if impulse_time_s > 0.0 {
-            (v / impulse_time_s).to_array()
+    fn add(&mut self, wrenches: &[Wrench], h_s: f64) {
+        for (acc, w) in self.per_body.iter_mut().zip(wrenches) {
+            acc.add_scaled(w, h_s);
+        }
+        self.time_s += h_s;
+    }
+
+    fn mean(&self, v: DVec3) -> [f64; 3] {
+        if self.time_s > 0.0 {
+            (v / self.time_s).to_array()
         } else {
             [0.0; 3]
         }
+    }
+}
+
+fn progress_bar(show: bool, total_steps: u64) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total_steps);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.enable_steady_tick(Duration::from_millis(500));
+    bar
+}
+
+/// Runs `scene` from its current time to `until_s` (or its duration) in the current rayon pool;
+/// `scene_name` labels the summary; the scene is left in its final state. A failure part way ends the run early with the message in [`RunSummary::error`]; the solver keeps
+/// the state it failed in and the recording is finished with the error in `/log`.
+pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> RunSummary {
+    let dt = scene.dem.config().dt_s;
+    let end_s = options.until_s.unwrap_or(scene.duration_s);
+    let total_steps = ((end_s - scene.dem.time_s()) / dt).round().max(0.0) as u64;
+    let particles_start = scene.dem.particles().len();
+    let steps_start = scene.dem.step_count();
+    let rebuilds_start = scene.dem.rebuild_count();
+    let mut impulses = Impulses::new(scene.dem.bodies().len());
+    let bar = progress_bar(options.progress, total_steps);
+    let clock = Instant::now();
+
+    let (coupling, recorded, error) = match scene.coupling.clone() {
+        None => {
+            let (recorded, error) =
+                run_dem(scene, end_s, options, &mut impulses, &bar, steps_start);
+            (None, recorded, error)
+        }
+        Some(coupled) => {
+            let mbd = options.mbd.unwrap_or(coupled.mbd);
+            let outcome = run_coupled(
+                &mut scene.dem,
+                &scene.body_velocities,
+                coupled,
+                mbd,
+                (scene.particles_interval_s, scene.scalars_interval_s),
+                end_s,
+                options,
+                &mut impulses,
+                &bar,
+                steps_start,
+            );
+            (outcome.coupling, outcome.recorded, outcome.error)
+        }
     };
+    let wall_time_s = clock.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+
+    let dem = &scene.dem;
     let bodies = dem
         .body_names()
         .iter()
-        .zip(&impulse)
+        .zip(&impulses.per_body)
         .map(|(name, w)| {
             (
                 name.clone(),
                 BodySummary {
-                    mean_force_n: mean(w.force_n),
-                    mean_torque_nm: mean(w.torque_nm),
-                    mean_rolling_torque_nm: mean(w.rolling_torque_nm),
+                    mean_force_n: impulses.mean(w.force_n),
+                    mean_torque_nm: impulses.mean(w.torque_nm),
+                    mean_rolling_torque_nm: impulses.mean(w.rolling_torque_nm),
                 },
             )
         })
@@ -231,8 +311,250 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         factories,
         outlets,
         bodies,
+        coupling,
+        recording: recorded,
+        error: error.map(|e| e.to_string()),
+    }
+}
+
+/// Finishes `recording` after a run that ended with `error` (logged first); returns the file's
+/// description for the summary and the error (the recording's own failure if the run had none).
+fn close_recording(
+    recording: Option<RunRecording>,
+    time_s: f64,
+    mut error: Option<RunError>,
+) -> (Option<String>, Option<RunError>) {
+    let Some(mut recording) = recording else {
+        return (None, error);
+    };
+    if let Some(e) = &error {
+        // The run's error matters more than a failure to log it.
+        let _ = recording.log(time_s, LogLevel::Error, &format!("run failed: {e}"));
+    }
+    match recording.finish() {
+        Ok(s) => (
+            Some(format!(
+                "{} ({} messages, {} bytes)",
+                s.path.display(),
+                s.message_count,
+                s.file_size_bytes
+            )),
+            error,
+        ),
+        Err(e) => {
+            error.get_or_insert(RunError::Record(e));
+            (None, error)
+        }
+    }
+}
+
+/// The pure-DEM run: every body on its prescribed velocities.
+fn run_dem(
+    scene: &mut BuiltScene,
+    end_s: f64,
+    options: &RunOptions,
+    impulses: &mut Impulses,
+    bar: &ProgressBar,
+    steps_start: u64,
+) -> (Option<String>, Option<RunError>) {
+    let dt = scene.dem.config().dt_s;
+    let mut recording = None;
+    if let Some(path) = &options.out {
+        match RunRecording::create(
+            path,
+            &options.metadata,
+            &scene.dem,
+            None,
+            scene.particles_interval_s,
+            scene.scalars_interval_s,
+        ) {
+            Ok(r) => recording = Some(r),
+            Err(e) => return (None, Some(e)),
+        }
+    }
+    let interval = scene.progress_interval_steps.max(1);
+    let result = (|| -> Result<(), RunError> {
+        let dem = &mut scene.dem;
+        loop {
+            let left = ((end_s - dem.time_s()) / dt).round();
+            if left < 1.0 {
+                return Ok(());
+            }
+            let n = interval.min(left as u64);
+            let h = n as f64 * dt;
+            for (b, &(velocity, spin)) in scene.body_velocities.iter().enumerate() {
+                let state = BodyState {
+                    velocity_m_s: velocity,
+                    spin_rad_s: spin,
+                    ..dem.bodies()[b]
+                };
+                dem.set_body_motion(b, BodyMotion::steady(state, h))?;
+            }
+            let report = dem.advance(h)?;
+            impulses.add(&report.wrench, h);
+            if let Some(r) = recording.as_mut() {
+                r.record(dem, &report.wrench, None)?;
+            }
+            show_progress(bar, dem, end_s, steps_start, "");
+        }
+    })();
+    close_recording(recording, scene.dem.time_s(), result.err())
+}
+
+fn show_progress(bar: &ProgressBar, dem: &Dem, end_s: f64, steps_start: u64, extra: &str) {
+    bar.set_position(dem.step_count() - steps_start);
+    bar.set_message(format!(
+        "t = {:.4} / {:.4} s, {} particles{extra}",
+        dem.time_s(),
+        end_s,
+        dem.particles().len()
+    ));
+}
+
+/// What a coupled run gives back.
+struct CoupledOutcome {
+    coupling: Option<CouplingSummary>,
+    recorded: Option<String>,
+    error: Option<RunError>,
+}
+
+/// The coupled run: the DEM as the bed of the co-simulation master with the MBD unit `mbd`.
+#[allow(clippy::too_many_arguments)] // The pieces of a scene that a coupled run takes apart.
+fn run_coupled(
+    dem: &mut Dem,
+    body_velocities: &[(DVec3, DVec3)],
+    coupled: crate::scene::CoupledScene,
+    mbd: MbdChoice,
+    (particles_interval_s, scalars_interval_s): (f64, f64),
+    end_s: f64,
+    options: &RunOptions,
+    impulses: &mut Impulses,
+    bar: &ProgressBar,
+    steps_start: u64,
+) -> CoupledOutcome {
+    let failed = |error: RunError| CoupledOutcome {
+        coupling: None,
+        recorded: None,
+        error: Some(error),
+    };
+    let unit = match mbd.instantiate() {
+        Ok(u) => u,
+        Err(e) => return failed(RunError::MbdStart(e)),
+    };
+    let bed = match DemBed::new(dem, coupled.floating_body, body_velocities.to_vec()) {
+        Ok(b) => b,
+        Err(e) => return failed(e.into()),
+    };
+    let mut sim = match CoSimulation::new(
+        bed,
+        unit,
+        coupled.press,
+        coupled.settings,
+        &coupled.parameters,
+    ) {
+        Ok(s) => s,
+        Err(e) => return failed(e.into()),
+    };
+    let mut recording = None;
+    let mut error = None;
+    if let Some(path) = &options.out {
+        match RunRecording::create(
+            path,
+            &options.metadata,
+            sim.bed().dem(),
+            Some(sim.mbd()),
+            particles_interval_s,
+            scalars_interval_s,
+        ) {
+            Ok(r) => recording = Some(r),
+            Err(e) => error = Some(e),
+        }
+    }
+    let (mut bed_force_impulse, mut cylinder_impulse, mut interval_sum) = (0.0, 0.0, 0.0);
+    if error.is_none() {
+        let result = (|| -> Result<(), RunError> {
+            while let Some(record) = sim.step_until(end_s)? {
+                impulses.add(&record.bed.wrenches, record.h_s);
+                bed_force_impulse += record.bed.force_x_n * record.h_s;
+                cylinder_impulse += (record.press.ds_n + record.press.nds_n) * record.h_s;
+                interval_sum += record.h_s;
+                if let Some(r) = recording.as_mut() {
+                    r.record(
+                        sim.bed().dem(),
+                        &record.bed.wrenches,
+                        Some((&record, sim.mbd(), sim.stats())),
+                    )?;
+                }
+                let roll = record.roll;
+                show_progress(
+                    bar,
+                    sim.bed().dem(),
+                    end_s,
+                    steps_start,
+                    &format!(", gap {:.3} mm", 1e3 * (roll.x_m + sim.press().gap_at_x0_m)),
+                );
+            }
+            Ok(())
+        })();
+        error = result.err();
+    }
+    let time_s = sim.time_s();
+    let (recorded, error) = close_recording(recording, time_s, error);
+    let stats = sim.stats();
+    let wall = sim.wall_time();
+    let roll = sim.roll();
+    let gaps = read_gaps(sim.mbd());
+    let _ = sim.terminate();
+    let mean = |impulse: f64| {
+        if interval_sum > 0.0 {
+            impulse / interval_sum
+        } else {
+            0.0
+        }
+    };
+    let bridge_s = (wall.steps_s - wall.bed_s).max(0.0);
+    let coupling = CouplingSummary {
+        mbd: mbd.to_string(),
+        steps_accepted: stats.accepted,
+        steps_rejected: stats.rejected,
+        forced_accepts: stats.forced_accepts,
+        mean_interval_s: if stats.accepted > 0 {
+            interval_sum / stats.accepted as f64
+        } else {
+            0.0
+        },
+        final_x_m: roll.x_m,
+        final_psi_rad: roll.psi_rad,
+        final_gap_ds_m: gaps[0],
+        final_gap_nds_m: gaps[1],
+        mean_bed_force_x_n: mean(bed_force_impulse),
+        mean_cylinder_force_n: mean(cylinder_impulse),
+        dem_wall_time_s: wall.bed_s,
+        bridge_wall_time_s: bridge_s,
+        bridge_overhead: if wall.bed_s > 0.0 {
+            bridge_s / wall.bed_s
+        } else {
+            0.0
+        },
+    };
+    CoupledOutcome {
+        coupling: Some(coupling),
+        recorded,
         error,
     }
+}
+
+/// The unit's end gaps [DS, NDS], m (NaN if it cannot say).
+fn read_gaps(unit: &dyn CoSimulationUnit) -> [f64; 2] {
+    let md = unit.model_description();
+    let mut gaps = [f64::NAN; 2];
+    if let (Ok(ds), Ok(nds)) = (
+        md.value_reference("gap_ds_m"),
+        md.value_reference("gap_nds_m"),
+    ) {
+        let _ = unit.get_real(&[ds, nds], &mut gaps);
+    }
+    gaps
 }
 
 /// Writes every particle of `scene` to `path` as the final-particles CSV

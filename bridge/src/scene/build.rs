@@ -38,6 +38,12 @@ pub struct BuiltScene {
     pub rayleigh_time_s: f64,
     /// Warnings found while building (time step near its limit …).
     pub warnings: Vec<String>,
+    /// The coupled run (`[floating_roll]` and what goes with it); `None` for a pure-DEM scene.
+    pub coupling: Option<super::coupling::CoupledScene>,
+    /// Interval between particle snapshots in a recording, s (0: none).
+    pub particles_interval_s: f64,
+    /// Interval between scalar samples in a recording, s (0: every coupling step).
+    pub scalars_interval_s: f64,
 }
 
 impl std::fmt::Debug for BuiltScene {
@@ -52,12 +58,12 @@ impl std::fmt::Debug for BuiltScene {
 }
 
 /// Error helpers bound to the scene file's name.
-struct Ctx {
-    file: String,
+pub(super) struct Ctx {
+    pub(super) file: String,
 }
 
 impl Ctx {
-    fn err(&self, key: impl Into<String>, message: impl Into<String>) -> SceneError {
+    pub(super) fn err(&self, key: impl Into<String>, message: impl Into<String>) -> SceneError {
         SceneError::Invalid {
             file: self.file.clone(),
             key: key.into(),
@@ -65,7 +71,12 @@ impl Ctx {
         }
     }
 
-    fn positive(&self, key: impl Into<String>, v: f64, unit: &str) -> Result<f64, SceneError> {
+    pub(super) fn positive(
+        &self,
+        key: impl Into<String>,
+        v: f64,
+        unit: &str,
+    ) -> Result<f64, SceneError> {
         if v > 0.0 && v.is_finite() {
             Ok(v)
         } else {
@@ -73,7 +84,12 @@ impl Ctx {
         }
     }
 
-    fn non_negative(&self, key: impl Into<String>, v: f64, unit: &str) -> Result<f64, SceneError> {
+    pub(super) fn non_negative(
+        &self,
+        key: impl Into<String>,
+        v: f64,
+        unit: &str,
+    ) -> Result<f64, SceneError> {
         if v >= 0.0 && v.is_finite() {
             Ok(v)
         } else {
@@ -505,6 +521,19 @@ impl Scene {
             periodic,
             resort_every_rebuilds: sim.resort_every_rebuilds,
         };
+        let body_motions: Vec<(String, DVec3, DVec3)> = bodies
+            .iter()
+            .zip(&body_velocities)
+            .map(|(b, &(v, w))| (b.name.clone(), v, w))
+            .collect();
+        let coupling = super::coupling::resolve(&ctx, f, &body_motions, dt_s)?;
+        let recording = &f.recording;
+        for (field, v) in [
+            ("particles_interval_s", recording.particles_interval_s),
+            ("scalars_interval_s", recording.scalars_interval_s),
+        ] {
+            ctx.non_negative(format!("recording.{field}"), v, "")?;
+        }
         let mut dem = Dem::new(config, table, bodies, walls)
             .map_err(|e| ctx.err("simulation", e.to_string()))?;
         for p in &pending {
@@ -532,6 +561,9 @@ impl Scene {
             body_velocities,
             rayleigh_time_s: rayleigh,
             warnings,
+            coupling,
+            particles_interval_s: recording.particles_interval_s,
+            scalars_interval_s: recording.scalars_interval_s,
         })
     }
 

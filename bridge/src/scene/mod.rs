@@ -5,12 +5,14 @@
 //! makes the DEM solver.
 
 mod build;
+pub mod coupling;
 pub mod particle_csv;
 pub mod schema;
 
 use std::path::{Path, PathBuf};
 
 pub use build::BuiltScene;
+pub use coupling::{CoupledScene, MbdChoice};
 pub use schema::SceneFile;
 
 /// Name of the implicit fixed body that walls belong to by default.

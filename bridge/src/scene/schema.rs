@@ -40,6 +40,298 @@ pub struct SceneFile {
     /// Outlets.
     #[serde(default)]
     pub outlets: Vec<OutletEntry>,
+    /// The floating roll: a body moved by an MBD unit (a coupled run); none for a pure-DEM run.
+    pub floating_roll: Option<FloatingRollEntry>,
+    /// The cylinders pushing the floating roll (required with `floating_roll`).
+    pub hydraulics: Option<HydraulicsEntry>,
+    /// Coupling settings of a coupled run.
+    #[serde(default)]
+    pub coupling: CouplingEntry,
+    /// The MBD model of a coupled run.
+    #[serde(default)]
+    pub mbd: MbdEntry,
+    /// What the recording (`hpgr run --out`) holds.
+    #[serde(default)]
+    pub recording: RecordingEntry,
+}
+
+/// `[floating_roll]`: the body moved by the MBD unit along x (away from the gap) and about z
+/// (skew), with the spin about +y prescribed by the body's `angular_velocity_rad_per_s` or free.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FloatingRollEntry {
+    /// The body (of `[[bodies]]`) that floats; its `velocity_m_per_s` must be zero and its
+    /// angular velocity along y only.
+    pub body: String,
+    /// Roll assembly mass, kg.
+    #[serde(default = "default_roll_mass")]
+    pub mass_kg: f64,
+    /// Yaw inertia about z through the roll centre, kg·m².
+    #[serde(default = "default_yaw_inertia")]
+    pub yaw_inertia_kg_m2: f64,
+    /// Inertia about the roll axis (a free spin), kg·m².
+    #[serde(default = "default_spin_inertia")]
+    pub spin_inertia_kg_m2: f64,
+    /// Bearing spacing, m.
+    #[serde(default = "default_bearing_spacing")]
+    pub bearing_spacing_m: f64,
+    /// Roll length (for the end gaps), m.
+    #[serde(default = "default_roll_length")]
+    pub roll_length_m: f64,
+    /// The gap with the roll at its scene position, m.
+    pub initial_gap_m: f64,
+    /// The zero gap (end stop), m.
+    #[serde(default = "default_zero_gap")]
+    pub zero_gap_m: f64,
+    /// Whether the roll may skew about z.
+    #[serde(default = "default_true")]
+    pub skew: bool,
+    /// Skew limit, rad.
+    #[serde(default = "default_skew_limit")]
+    pub skew_limit_rad: f64,
+    /// `"driven"` (the body's prescribed spin) or `"free"` (driven by the bed).
+    #[serde(default)]
+    pub spin: SpinEntry,
+    /// Bearing friction torque of a free spin, N·m.
+    #[serde(default)]
+    pub bearing_friction_torque_n_m: f64,
+    /// End-stop penalty stiffness, N/m.
+    #[serde(default = "default_stop_stiffness")]
+    pub stop_stiffness_n_per_m: f64,
+    /// End-stop penalty damping, N·s/m.
+    #[serde(default = "default_stop_damping")]
+    pub stop_damping_n_s_per_m: f64,
+    /// Largest MBD integration sub-step, s.
+    #[serde(default = "default_max_substep")]
+    pub max_substep_s: f64,
+}
+
+fn default_roll_mass() -> f64 {
+    3000.0
+}
+fn default_yaw_inertia() -> f64 {
+    250.0
+}
+fn default_spin_inertia() -> f64 {
+    375.0
+}
+fn default_bearing_spacing() -> f64 {
+    0.72
+}
+fn default_roll_length() -> f64 {
+    0.32
+}
+fn default_zero_gap() -> f64 {
+    0.001
+}
+fn default_true() -> bool {
+    true
+}
+fn default_skew_limit() -> f64 {
+    0.02
+}
+fn default_stop_stiffness() -> f64 {
+    1e10
+}
+fn default_stop_damping() -> f64 {
+    1e7
+}
+fn default_max_substep() -> f64 {
+    5e-7
+}
+
+/// How the floating roll spins.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpinEntry {
+    /// At the body's prescribed angular velocity.
+    #[default]
+    Driven,
+    /// Free, driven by the bed against bearing friction.
+    Free,
+}
+
+/// `[hydraulics]`: the two cylinders (drive side at y < 0, non-drive side at y > 0). Exactly one
+/// of `constant` and `accumulator`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydraulicsEntry {
+    /// Ideal force controller.
+    pub constant: Option<ConstantForceEntry>,
+    /// Cylinders on nitrogen bladder accumulators (the same for both sides).
+    pub accumulator: Option<AccumulatorEntry>,
+    /// Optional skew controller.
+    pub skew_control: Option<SkewControlEntry>,
+}
+
+/// `[hydraulics.constant]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstantForceEntry {
+    /// Total force of both cylinders, N.
+    pub force_n: f64,
+    /// Fraction of it on the drive side, in [0, 1].
+    #[serde(default = "default_half")]
+    pub drive_side_fraction: f64,
+}
+
+fn default_half() -> f64 {
+    0.5
+}
+
+/// `[hydraulics.accumulator]`: per cylinder.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccumulatorEntry {
+    /// Piston area, m².
+    pub piston_area_m2: f64,
+    /// Pre-charge pressure (absolute), bar.
+    pub precharge_pressure_bar: f64,
+    /// Gas volume at pre-charge, m³.
+    pub precharge_volume_m3: f64,
+    /// Set pressure (absolute) with the roll at its scene position, bar.
+    pub set_pressure_bar: f64,
+    /// Polytropic exponent of the gas.
+    #[serde(default = "default_polytropic")]
+    pub polytropic_exponent: f64,
+    /// Relief pressure (absolute), bar.
+    pub relief_pressure_bar: Option<f64>,
+    /// Linear damping on the piston speed, N·s/m.
+    pub linear_damping_n_s_per_m: Option<f64>,
+    /// Orifice between cylinder and accumulator.
+    pub orifice: Option<OrificeEntry>,
+}
+
+fn default_polytropic() -> f64 {
+    crate::hydraulics::DEFAULT_POLYTROPIC_EXPONENT
+}
+
+/// `orifice = { … }`: a sharp-edged orifice in the oil line.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrificeEntry {
+    /// Orifice area, m².
+    pub area_m2: f64,
+    /// Discharge coefficient.
+    #[serde(default = "default_discharge")]
+    pub discharge_coefficient: f64,
+    /// Oil density, kg/m³.
+    #[serde(default = "default_oil_density")]
+    pub oil_density_kg_per_m3: f64,
+}
+
+fn default_discharge() -> f64 {
+    0.7
+}
+fn default_oil_density() -> f64 {
+    870.0
+}
+
+/// `[hydraulics.skew_control]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkewControlEntry {
+    /// Dead band on the end-gap difference, m.
+    pub threshold_m: f64,
+    /// Force correction per metre of gap difference beyond the dead band, N/m.
+    pub gain_n_per_m: f64,
+    /// Largest correction per cylinder, N.
+    pub max_correction_n: f64,
+}
+
+/// `[coupling]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingEntry {
+    /// `"gauss_seidel"` or `"jacobi"`.
+    #[serde(default)]
+    pub ordering: OrderingEntry,
+    /// `"linear"` or `"hold"`.
+    #[serde(default)]
+    pub extrapolation: ExtrapolationEntry,
+    /// Communication interval H, s (rounded to whole DEM steps).
+    #[serde(default = "default_interval")]
+    pub interval_s: f64,
+    /// Adaptive H: the tolerance on the prediction error, m (none: fixed H).
+    pub tolerance_m: Option<f64>,
+    /// Adaptive H: smallest interval, s.
+    pub min_interval_s: Option<f64>,
+    /// Adaptive H: largest interval, s.
+    pub max_interval_s: Option<f64>,
+}
+
+fn default_interval() -> f64 {
+    1e-4
+}
+
+impl Default for CouplingEntry {
+    fn default() -> Self {
+        Self {
+            ordering: OrderingEntry::default(),
+            extrapolation: ExtrapolationEntry::default(),
+            interval_s: default_interval(),
+            tolerance_m: None,
+            min_interval_s: None,
+            max_interval_s: None,
+        }
+    }
+}
+
+/// Coupling ordering.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrderingEntry {
+    /// DEM first with the predicted motion, then the MBD with the DEM's load.
+    #[default]
+    GaussSeidel,
+    /// Both from the values at the start of the interval.
+    Jacobi,
+}
+
+/// Input extrapolation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExtrapolationEntry {
+    /// First order.
+    #[default]
+    Linear,
+    /// Zero-order hold.
+    Hold,
+}
+
+/// `[mbd]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MbdEntry {
+    /// `"rapier"` (default), `"analytic"` or `"process"`.
+    pub model: Option<String>,
+    /// The model the `process` server runs (`"rapier"` default, or `"analytic"`).
+    pub process_model: Option<String>,
+}
+
+/// `[recording]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordingEntry {
+    /// Interval between particle snapshots (`/dem/particles`), s; 0: none.
+    #[serde(default = "default_particles_interval")]
+    pub particles_interval_s: f64,
+    /// Interval between scalar samples, s; 0: every coupling step (or progress interval).
+    #[serde(default)]
+    pub scalars_interval_s: f64,
+}
+
+fn default_particles_interval() -> f64 {
+    0.01
+}
+
+impl Default for RecordingEntry {
+    fn default() -> Self {
+        Self {
+            particles_interval_s: default_particles_interval(),
+            scalars_interval_s: 0.0,
+        }
+    }
 }
 
 /// `[simulation]`: the run settings.

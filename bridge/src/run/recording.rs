@@ -1,0 +1,303 @@
+//! What a run writes to its MCAP recording: the channel layout (README.md, "Recorded channels").
+//!
+//! - `/mbd/parameters`, `/mbd/inputs`, `/mbd/outputs`, `/mbd/locals`: every variable of the MBD
+//!   unit by name (parameters once, at the start);
+//! - `/bed/<body>`: the mean wrench on each body over the last interval (force, torque about its
+//!   origin, rolling-resistance torque);
+//! - `/hydraulics`: the cylinder forces given to the MBD, the gas pressures, the skew correction;
+//! - `/coupling`: H, the error ratio and the step-size control's counts;
+//! - `/dem`: particle count, pairs, rebuilds;
+//! - `/tf`: every body's pose (parent `world`); `/scene`: the walls, once; `/dem/particles`:
+//!   particle positions and radii every `particles_interval_s`; `/log`: warnings and the error
+//!   that ended a failed run.
+
+use std::path::Path;
+
+use hpgr_dem::{Dem, Wrench};
+use hpgr_mbd::{Causality, CoSimulationUnit};
+
+use crate::cosim::{CouplingStats, StepRecord};
+use crate::record::{
+    LogLevel, RecordError, RecordSummary, Recorder, RunMetadata, ScalarChannel, Transform,
+};
+
+use super::scene_view::scene_update;
+use super::RunError;
+
+/// Root frame of `/tf`.
+pub const WORLD_FRAME: &str = "world";
+
+/// Fields of a `/bed/<body>` message.
+const WRENCH_FIELDS: [&str; 9] = [
+    "force_x_n",
+    "force_y_n",
+    "force_z_n",
+    "torque_x_n_m",
+    "torque_y_n_m",
+    "torque_z_n_m",
+    "rolling_torque_x_n_m",
+    "rolling_torque_y_n_m",
+    "rolling_torque_z_n_m",
+];
+
+/// Fields of a `/hydraulics` message.
+const HYDRAULICS_FIELDS: [&str; 5] = [
+    "ds_force_n",
+    "nds_force_n",
+    "ds_gas_pressure_pa",
+    "nds_gas_pressure_pa",
+    "skew_correction_ds_n",
+];
+
+/// Fields of a `/coupling` message.
+const COUPLING_FIELDS: [&str; 6] = [
+    "h_s",
+    "error_ratio",
+    "rejections",
+    "accepted_total",
+    "rejected_total",
+    "forced_accepts_total",
+];
+
+/// Fields of a `/dem` message.
+const DEM_FIELDS: [&str; 3] = ["particles", "pairs", "rebuilds"];
+
+/// One group of MBD variables: its channel and value references.
+struct VariableGroup {
+    channel: ScalarChannel,
+    value_references: Vec<u32>,
+    values: Vec<f64>,
+}
+
+/// The MBD channels.
+struct MbdChannels {
+    inputs: VariableGroup,
+    outputs: VariableGroup,
+    locals: VariableGroup,
+}
+
+/// A run's recording: the [`Recorder`] and the run's channels.
+pub struct RunRecording {
+    recorder: Recorder,
+    bodies: Vec<ScalarChannel>,
+    dem: ScalarChannel,
+    mbd: Option<MbdChannels>,
+    hydraulics: Option<ScalarChannel>,
+    coupling: Option<ScalarChannel>,
+    particles_interval_s: f64,
+    next_particles_s: f64,
+    scalars_interval_s: f64,
+    next_scalars_s: f64,
+}
+
+/// Integer nanoseconds of simulated time.
+pub fn time_ns(time_s: f64) -> u64 {
+    (time_s * 1e9).round().max(0.0) as u64
+}
+
+fn wrench_values(w: &Wrench) -> [f64; 9] {
+    [
+        w.force_n.x,
+        w.force_n.y,
+        w.force_n.z,
+        w.torque_nm.x,
+        w.torque_nm.y,
+        w.torque_nm.z,
+        w.rolling_torque_nm.x,
+        w.rolling_torque_nm.y,
+        w.rolling_torque_nm.z,
+    ]
+}
+
+impl RunRecording {
+    /// Creates the recording at `path` for a run of `dem` (coupled with `mbd` when given), and
+    /// records the start: the scene, the poses, the particles, the MBD parameters.
+    pub fn create(
+        path: &Path,
+        metadata: &RunMetadata,
+        dem: &Dem,
+        mbd: Option<&dyn CoSimulationUnit>,
+        particles_interval_s: f64,
+        scalars_interval_s: f64,
+    ) -> Result<Self, RunError> {
+        let mut recorder = Recorder::create(path, metadata)?;
+        let bodies = dem
+            .body_names()
+            .iter()
+            .map(|name| recorder.add_scalar_channel(&format!("/bed/{name}"), &WRENCH_FIELDS))
+            .collect::<Result<Vec<_>, _>>()?;
+        let dem_channel = recorder.add_scalar_channel("/dem", &DEM_FIELDS)?;
+        let mut mbd_channels = None;
+        let (mut hydraulics, mut coupling) = (None, None);
+        if let Some(unit) = mbd {
+            let md = unit.model_description();
+            let mut group =
+                |topic: &str, causality: Causality| -> Result<VariableGroup, RunError> {
+                    let vars: Vec<_> = md
+                        .variables
+                        .iter()
+                        .filter(|v| v.causality == causality)
+                        .collect();
+                    let names: Vec<&str> = vars.iter().map(|v| v.name.as_str()).collect();
+                    Ok(VariableGroup {
+                        channel: recorder.add_scalar_channel(topic, &names)?,
+                        value_references: vars.iter().map(|v| v.value_reference).collect(),
+                        values: vec![0.0; vars.len()],
+                    })
+                };
+            let mut parameters = group("/mbd/parameters", Causality::Parameter)?;
+            let channels = MbdChannels {
+                inputs: group("/mbd/inputs", Causality::Input)?,
+                outputs: group("/mbd/outputs", Causality::Output)?,
+                locals: group("/mbd/locals", Causality::Local)?,
+            };
+            read_group(unit, &mut parameters)?;
+            recorder.write_scalars(
+                parameters.channel,
+                time_ns(dem.time_s()),
+                &parameters.values,
+            )?;
+            mbd_channels = Some(channels);
+            hydraulics = Some(recorder.add_scalar_channel("/hydraulics", &HYDRAULICS_FIELDS)?);
+            coupling = Some(recorder.add_scalar_channel("/coupling", &COUPLING_FIELDS)?);
+        }
+        let mut recording = Self {
+            recorder,
+            bodies,
+            dem: dem_channel,
+            mbd: mbd_channels,
+            hydraulics,
+            coupling,
+            particles_interval_s,
+            next_particles_s: dem.time_s(),
+            scalars_interval_s,
+            next_scalars_s: dem.time_s(),
+        };
+        let t = time_ns(dem.time_s());
+        recording.recorder.write_scene(t, scene_update(dem))?;
+        recording.write_poses(dem)?;
+        recording.maybe_write_particles(dem, true)?;
+        Ok(recording)
+    }
+
+    fn write_poses(&mut self, dem: &Dem) -> Result<(), RecordError> {
+        let transforms: Vec<Transform> = dem
+            .body_names()
+            .iter()
+            .zip(dem.bodies())
+            .map(|(name, b)| Transform {
+                parent: WORLD_FRAME.to_string(),
+                child: name.clone(),
+                translation_m: b.position_m.to_array(),
+                rotation_xyzw: [
+                    b.orientation.x,
+                    b.orientation.y,
+                    b.orientation.z,
+                    b.orientation.w,
+                ],
+            })
+            .collect();
+        self.recorder
+            .write_transforms(time_ns(dem.time_s()), &transforms)
+    }
+
+    fn maybe_write_particles(&mut self, dem: &Dem, force: bool) -> Result<(), RecordError> {
+        if self.particles_interval_s <= 0.0 {
+            return Ok(());
+        }
+        let t = dem.time_s();
+        if !force && t + 1e-12 < self.next_particles_s {
+            return Ok(());
+        }
+        let p = dem.particles();
+        let positions: Vec<[f64; 3]> = p.position_m.iter().map(|v| v.to_array()).collect();
+        self.recorder
+            .write_particles(time_ns(t), WORLD_FRAME, &positions, &p.radius_m)?;
+        self.next_particles_s = t + self.particles_interval_s;
+        Ok(())
+    }
+
+    /// Records the end of an interval of `dem` (with the mean wrenches over it), and of a coupling
+    /// step when `coupled` is given (its record, the unit, the control's counts).
+    pub fn record(
+        &mut self,
+        dem: &Dem,
+        wrenches: &[Wrench],
+        coupled: Option<(&StepRecord, &dyn CoSimulationUnit, CouplingStats)>,
+    ) -> Result<(), RunError> {
+        let time_s = dem.time_s();
+        self.maybe_write_particles(dem, false)?;
+        if self.scalars_interval_s > 0.0 && time_s + 1e-12 < self.next_scalars_s {
+            return Ok(());
+        }
+        self.next_scalars_s = time_s + self.scalars_interval_s;
+        let t = time_ns(time_s);
+        self.write_poses(dem)?;
+        for (channel, w) in self.bodies.iter().zip(wrenches) {
+            self.recorder
+                .write_scalars(*channel, t, &wrench_values(w))?;
+        }
+        let p = dem.particles();
+        self.recorder.write_scalars(
+            self.dem,
+            t,
+            &[
+                p.len() as f64,
+                dem.pair_count() as f64,
+                dem.rebuild_count() as f64,
+            ],
+        )?;
+        if let (Some((step, unit, stats)), Some(mbd)) = (coupled, self.mbd.as_mut()) {
+            for group in [&mut mbd.inputs, &mut mbd.outputs, &mut mbd.locals] {
+                read_group(unit, group)?;
+                self.recorder
+                    .write_scalars(group.channel, t, &group.values)?;
+            }
+            if let Some(channel) = self.hydraulics {
+                let h = &step.press;
+                self.recorder.write_scalars(
+                    channel,
+                    t,
+                    &[
+                        h.ds_n,
+                        h.nds_n,
+                        h.ds_gas_pressure_pa,
+                        h.nds_gas_pressure_pa,
+                        h.skew_correction_ds_n,
+                    ],
+                )?;
+            }
+            if let Some(channel) = self.coupling {
+                self.recorder.write_scalars(
+                    channel,
+                    t,
+                    &[
+                        step.h_s,
+                        step.error_ratio,
+                        step.rejections as f64,
+                        stats.accepted as f64,
+                        stats.rejected as f64,
+                        stats.forced_accepts as f64,
+                    ],
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes a `/log` message at simulated time `time_s`.
+    pub fn log(&mut self, time_s: f64, level: LogLevel, message: &str) -> Result<(), RecordError> {
+        self.recorder.write_log(time_ns(time_s), level, message)
+    }
+
+    /// Finishes the file (also after a failed run: everything recorded until then stays readable).
+    pub fn finish(self) -> Result<RecordSummary, RecordError> {
+        self.recorder.finish()
+    }
+}
+
+/// Reads the unit's values of `group`.
+fn read_group(unit: &dyn CoSimulationUnit, group: &mut VariableGroup) -> Result<(), RunError> {
+    unit.get_real(&group.value_references, &mut group.values)
+        .map_err(RunError::MbdRead)
+}
