@@ -1,9 +1,10 @@
 //! The MCAP recorder: write a recording of every kind of channel, read it back bit for bit, list
 //! it, compare it, cut it, and have the reference Python readers check it.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use hpgr_bridge::record::{
     first_difference, info, read_scalar_channels, scene, DifferenceKind, LogLevel, RecordError,
@@ -596,44 +597,6 @@ fn a_dropped_recorder_still_finishes_its_file() {
     assert_eq!(info.channel(TOPIC_LOG).unwrap().message_count, 1);
 }
 
-/// Runs tests/python/check_mcap.py; `None` when python3 or its packages are missing.
-fn run_python_checker(args: &[&str]) -> Option<std::process::Output> {
-    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let script = workspace.join("tests/python/check_mcap.py");
-    assert!(script.is_file(), "{} is missing", script.display());
-    let output = match Command::new("python3").arg(&script).args(args).output() {
-        Ok(output) => output,
-        Err(e) => {
-            missing_python(&format!("python3 could not be started: {e}"));
-            return None;
-        }
-    };
-    if output.status.code() == Some(3) {
-        missing_python(&String::from_utf8_lossy(&output.stderr));
-        return None;
-    }
-    Some(output)
-}
-
-/// Fails when HPGR_REQUIRE_PYTHON_MCAP=1 (CI), else says loudly that the check was skipped.
-fn missing_python(why: &str) {
-    if std::env::var("HPGR_REQUIRE_PYTHON_MCAP").as_deref() == Ok("1") {
-        panic!("HPGR_REQUIRE_PYTHON_MCAP=1 but the Python MCAP check cannot run: {why}");
-    }
-    // Written to the process's stderr directly, past the test harness's capture, so that it
-    // shows in a plain `cargo test`.
-    use std::io::Write as _;
-    let _ = writeln!(
-        std::io::stderr(),
-        "\n************************************************************************\n\
-         NOTE: the Python MCAP check was SKIPPED: {}\n\
-         Install: python3 -m pip install mcap mcap-protobuf-support foxglove-schemas-protobuf\n\
-         (CI sets HPGR_REQUIRE_PYTHON_MCAP=1 and fails instead.)\n\
-         ************************************************************************\n",
-        why.trim()
-    );
-}
-
 #[test]
 fn the_python_readers_accept_the_recording() {
     let path = out_path("python");
@@ -649,7 +612,7 @@ fn the_python_readers_accept_the_recording() {
         args.push("--expect-topic");
         args.push(topic);
     }
-    let Some(output) = run_python_checker(&args) else {
+    let Some(output) = common::run_python_checker(&args) else {
         return;
     };
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -669,9 +632,9 @@ fn the_python_readers_accept_the_recording() {
     let bytes = std::fs::read(&path).unwrap();
     let cut = out_path("python_cut");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let output = run_python_checker(&[cut.to_str().unwrap()]).unwrap();
+    let output = common::run_python_checker(&[cut.to_str().unwrap()]).unwrap();
     assert_eq!(output.status.code(), Some(1), "{output:?}");
-    let output = run_python_checker(&[path_str, "--expect-topic", "/nothing"]).unwrap();
+    let output = common::run_python_checker(&[path_str, "--expect-topic", "/nothing"]).unwrap();
     assert_eq!(output.status.code(), Some(1), "{output:?}");
     assert!(String::from_utf8_lossy(&output.stderr).contains("/nothing"));
 }
@@ -726,7 +689,7 @@ fn the_python_checker_catches_bad_files() {
     writer.finish().unwrap();
     drop(writer);
 
-    let Some(output) = run_python_checker(&[path.to_str().unwrap()]) else {
+    let Some(output) = common::run_python_checker(&[path.to_str().unwrap()]) else {
         return;
     };
     let stderr = String::from_utf8_lossy(&output.stderr);
