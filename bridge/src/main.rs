@@ -5,7 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use hpgr_bridge::bench::{dense_bed, scaling};
+use hpgr_bridge::bench::{coupling, dense_bed, scaling};
+use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::record::RunMetadata;
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
 use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene};
@@ -75,6 +76,22 @@ enum Bench {
         /// Runs of each kind (medians are reported).
         #[arg(long, default_value_t = 1)]
         repeats: usize,
+    },
+    /// Cost of the co-simulation (master, MBD unit, recording) beside the DEM's on a coupled
+    /// dense bed.
+    Coupling {
+        /// Dense-bed tiles of 2·10⁴ particles side by side.
+        #[arg(long, default_value_t = 5)]
+        tiles: usize,
+        /// Coupling steps of 0.1 ms per round.
+        #[arg(long, default_value_t = 50)]
+        steps: u64,
+        /// Rounds (medians are reported).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// MBD unit: rapier, analytic, process or process:MODEL.
+        #[arg(long, default_value = "rapier")]
+        mbd: String,
     },
     /// Cost of one exchange with the `hpgr-mbd` process (µs per do_step and get_real round trip).
     Exchange {
@@ -156,6 +173,16 @@ fn dispatch(cli: Cli) -> Result<()> {
                 repeats,
             } => dense_bed::run_cli(peer, steps, repeats),
             Bench::Exchange { round_trips } => exchange_command(round_trips),
+            Bench::Coupling {
+                tiles,
+                steps,
+                repeats,
+                mbd,
+            } => {
+                let mbd =
+                    MbdChoice::parse(&mbd, None).map_err(|e| anyhow::anyhow!("--mbd: {e}"))?;
+                coupling::run_cli(tiles, steps, repeats, mbd)
+            }
             Bench::Fragments {
                 threads,
                 every,
@@ -336,5 +363,26 @@ fn check_command(path: &Path) -> Result<()> {
         scene.duration_s,
         dem.config().skin_m
     );
+    if let Some(c) = &scene.coupling {
+        let interval = match c.settings.control {
+            StepControl::Fixed { steps } => format!("H = {steps} steps"),
+            StepControl::Adaptive {
+                tolerance_m,
+                initial_steps,
+                min_steps,
+                max_steps,
+            } => format!(
+                "adaptive H from {initial_steps} steps in [{min_steps}, {max_steps}], \
+                 tolerance {tolerance_m:e} m"
+            ),
+        };
+        println!(
+            "  coupled: floating body `{}`, MBD {}, {:?} ordering, {:?} extrapolation, {interval}",
+            dem.body_names()[c.floating_body],
+            c.mbd,
+            c.settings.ordering,
+            c.settings.extrapolation
+        );
+    }
     Ok(())
 }

@@ -67,6 +67,21 @@ pub fn build(bed: &[BedParticle]) -> Result<Dem> {
 
 /// The benchmark scene with side walls at x = ±`half_x_m`, y = ±`half_y_m` and time step `dt_s`.
 pub fn build_in_box(bed: &[BedParticle], half_x_m: f64, half_y_m: f64, dt_s: f64) -> Result<Dem> {
+    build_box(bed, half_x_m, half_y_m, dt_s, false)
+}
+
+/// Name of the body that carries the x+ wall in [`build_box`] with `plate_body`.
+pub const PLATE_BODY: &str = "plate";
+
+/// The benchmark scene in a box as [`build_in_box`]; with `plate_body` the x+ wall is attached
+/// (at its origin) to a second body, [`PLATE_BODY`], at x = `half_x_m`, for a coupled run.
+pub fn build_box(
+    bed: &[BedParticle],
+    half_x_m: f64,
+    half_y_m: f64,
+    dt_s: f64,
+    plate_body: bool,
+) -> Result<Dem> {
     let ore = Material {
         name: "ore".into(),
         density_kg_m3: 3011.0,
@@ -111,22 +126,30 @@ pub fn build_in_box(bed: &[BedParticle], half_x_m: f64, half_y_m: f64, dt_s: f64
     ];
     let walls = planes
         .iter()
-        .map(|(name, point, normal)| {
+        .map(|&(name, point, normal)| {
+            let on_plate = plate_body && name == "x+";
             Ok(Wall {
                 name: name.to_string(),
-                body: 0,
+                body: usize::from(on_plate),
                 material: 1,
                 shape: WallShape::Plane(
-                    Plane::new(*point, *normal).map_err(|e| anyhow::anyhow!(e))?,
+                    Plane::new(if on_plate { DVec3::ZERO } else { point }, normal)
+                        .map_err(|e| anyhow::anyhow!(e))?,
                 ),
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    let body = BodySpec {
+    let mut bodies = vec![BodySpec {
         name: "box".into(),
         state: BodyState::at_rest(DVec3::ZERO),
-    };
-    let mut dem = Dem::new(config, materials, vec![body], walls)?;
+    }];
+    if plate_body {
+        bodies.push(BodySpec {
+            name: PLATE_BODY.into(),
+            state: BodyState::at_rest(DVec3::new(half_x_m, 0.0, 0.0)),
+        });
+    }
+    let mut dem = Dem::new(config, materials, bodies, walls)?;
     for p in bed {
         if (p.density_kg_m3 - 3011.0).abs() > 1e-9 {
             bail!("dense bed: unexpected density {}", p.density_kg_m3);

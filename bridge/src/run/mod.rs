@@ -53,9 +53,9 @@ pub enum RunError {
     /// The recording failed.
     #[error("recording: {0}")]
     Record(#[from] RecordError),
-    /// The MBD unit could not be created.
+    /// The MBD unit could not be created (the message says which and why).
     #[error("creating the MBD unit: {0}")]
-    MbdStart(MbdError),
+    MbdStart(String),
     /// The MBD unit's variables could not be read for the recording.
     #[error("reading the MBD unit's variables: {0}")]
     MbdRead(MbdError),
@@ -119,7 +119,8 @@ pub struct CouplingSummary {
     pub mean_cylinder_force_n: f64,
     /// Wall-clock time in the DEM, s.
     pub dem_wall_time_s: f64,
-    /// Wall-clock time in the bridge, the MBD unit and the recording (all but the DEM), s.
+    /// Wall-clock time of the stepping loop outside the DEM: the master, the press, the MBD unit,
+    /// the recording and the progress bar, s.
     pub bridge_wall_time_s: f64,
     /// `bridge_wall_time_s / dem_wall_time_s`.
     pub bridge_overhead: f64,
@@ -439,7 +440,16 @@ fn run_coupled(
     };
     let unit = match mbd.instantiate() {
         Ok(u) => u,
-        Err(e) => return failed(RunError::MbdStart(e)),
+        Err(e) => {
+            let hint = match mbd {
+                MbdChoice::Process(_) => {
+                    " (the `hpgr-mbd` server is looked for at $HPGR_MBD, next to `hpgr` and in \
+                     its parent folder: build it with `cargo build --release -p hpgr-mbd`)"
+                }
+                MbdChoice::InProcess(_) => "",
+            };
+            return failed(RunError::MbdStart(format!("{mbd}: {e}{hint}")));
+        }
     };
     let bed = match DemBed::new(dem, coupled.floating_body, body_velocities.to_vec()) {
         Ok(b) => b,
@@ -471,6 +481,7 @@ fn run_coupled(
         }
     }
     let (mut bed_force_impulse, mut cylinder_impulse, mut interval_sum) = (0.0, 0.0, 0.0);
+    let loop_clock = Instant::now();
     if error.is_none() {
         let result = (|| -> Result<(), RunError> {
             while let Some(record) = sim.step_until(end_s)? {
@@ -498,6 +509,7 @@ fn run_coupled(
         })();
         error = result.err();
     }
+    let loop_s = loop_clock.elapsed().as_secs_f64();
     let time_s = sim.time_s();
     let (recorded, error) = close_recording(recording, time_s, error);
     let stats = sim.stats();
@@ -512,7 +524,7 @@ fn run_coupled(
             0.0
         }
     };
-    let bridge_s = (wall.steps_s - wall.bed_s).max(0.0);
+    let bridge_s = (loop_s - wall.bed_s).max(0.0);
     let coupling = CouplingSummary {
         mbd: mbd.to_string(),
         steps_accepted: stats.accepted,
