@@ -34,31 +34,9 @@ pub struct Rk4Integrator {
 /// [x, ẋ, ψ, ψ̇, θ, ω].
 type Vector = [f64; 6];
 
-fn to_vector(s: &RollState) -> Vector {
-    [
-        s.x_m,
-        s.v_x_m_per_s,
-        s.psi_rad,
-        s.psi_rate_rad_per_s,
-        s.spin_angle_rad,
-        s.spin_rate_rad_per_s,
-    ]
-}
-
-fn from_vector(y: &Vector) -> RollState {
-    RollState {
-        x_m: y[0],
-        v_x_m_per_s: y[1],
-        psi_rad: y[2],
-        psi_rate_rad_per_s: y[3],
-        spin_angle_rad: y[4],
-        spin_rate_rad_per_s: y[5],
-    }
-}
-
 /// Time derivative of `y` and the stop reactions (force, skew moment) in it.
 fn rhs(p: &RollParameters, inputs: &RollInputs, y: &Vector) -> (Vector, [f64; 2]) {
-    let a = p.accelerations(&from_vector(y), inputs);
+    let a = p.accelerations(&RollState::from_array(*y), inputs);
     (
         [
             y[1],
@@ -87,9 +65,9 @@ impl RollIntegrator for Rk4Integrator {
         inputs: &RollInputs,
         h_s: f64,
     ) -> Result<StepAverages, MbdError> {
-        let n = ((h_s / p.max_substep_s).ceil() as usize).max(MIN_SUBSTEPS);
+        let n = p.substeps(h_s, MIN_SUBSTEPS);
         let dt = h_s / n as f64;
-        let mut y = to_vector(&self.state);
+        let mut y = self.state.to_array();
         let mut impulse = [0.0; 2];
         let shifted =
             |y: &Vector, k: &Vector, s: f64| -> Vector { std::array::from_fn(|i| y[i] + s * k[i]) };
@@ -105,7 +83,7 @@ impl RollIntegrator for Rk4Integrator {
                 impulse[j] += dt / 6.0 * (r1[j] + 2.0 * r2[j] + 2.0 * r3[j] + r4[j]);
             }
         }
-        self.state = from_vector(&y);
+        self.state = RollState::from_array(y);
         Ok(StepAverages {
             stop_force_mean_n: impulse[0] / h_s,
             skew_stop_moment_mean_n_m: impulse[1] / h_s,

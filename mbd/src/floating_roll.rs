@@ -288,8 +288,8 @@ pub struct RollState {
 }
 
 impl RollState {
-    /// True if every component is finite.
-    pub fn is_finite(&self) -> bool {
+    /// [x, ẋ, ψ, ψ̇, θ, ω] in the units of the fields.
+    pub fn to_array(&self) -> [f64; 6] {
         [
             self.x_m,
             self.v_x_m_per_s,
@@ -298,8 +298,23 @@ impl RollState {
             self.spin_angle_rad,
             self.spin_rate_rad_per_s,
         ]
-        .iter()
-        .all(|v| v.is_finite())
+    }
+
+    /// The state from [x, ẋ, ψ, ψ̇, θ, ω] (the order of [`RollState::to_array`]).
+    pub fn from_array(y: [f64; 6]) -> Self {
+        Self {
+            x_m: y[0],
+            v_x_m_per_s: y[1],
+            psi_rad: y[2],
+            psi_rate_rad_per_s: y[3],
+            spin_angle_rad: y[4],
+            spin_rate_rad_per_s: y[5],
+        }
+    }
+
+    /// True if every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
     }
 }
 
@@ -384,6 +399,13 @@ impl RollParameters {
             }
             _ => return None,
         })
+    }
+
+    /// The number of equal sub-steps of at most `max_substep_s` in a step of `h_s` (at least
+    /// `min`). A relative slack of 1e-12 keeps decimal rounding from adding one (1e-4 / 5e-7 is
+    /// 200.00000000000003 in f64).
+    pub fn substeps(&self, h_s: f64, min: usize) -> usize {
+        ((h_s / self.max_substep_s * (1.0 - 1e-12)).ceil() as usize).max(min)
     }
 
     /// True if the roll may skew.

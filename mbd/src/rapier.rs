@@ -20,8 +20,8 @@
 //!
 //! # A step
 //!
-//! Each `do_step(h)` takes `n = max(1, ceil(h / max_substep_s))` rapier steps (less a rounding
-//! slack, [`SUBSTEP_SLACK`]) of `dt = h / n` (`IntegrationParameters::dt`), with
+//! Each `do_step(h)` takes `n = max(1, ceil(h / max_substep_s))` rapier steps
+//! ([`RollParameters::substeps`]) of `dt = h / n` (`IntegrationParameters::dt`), with
 //! `num_solver_iterations = 1` (DESIGN.md: more solver sub-steps add energy to an external
 //! spring). Before every rapier step the body's forces and torques are reset (rapier keeps them
 //! across steps) and applied afresh:
@@ -95,10 +95,6 @@ pub const MODEL_NAME: &str = "rapier_roll";
 
 /// rapier solver iterations per rapier step (DESIGN.md: 1 when forces are applied from outside).
 pub const NUM_SOLVER_ITERATIONS: usize = 1;
-
-/// Relative slack in the sub-step count `n = max(1, ceil(h / max_substep_s · (1 − slack)))`, so
-/// that a step of exactly n sub-steps in decimal does not get n + 1 from rounding.
-pub const SUBSTEP_SLACK: f64 = 1e-12;
 
 /// The floating roll as a rapier3d-f64 rigid body (see the [module documentation](self)).
 pub type RapierRoll = RollUnit<RapierIntegrator>;
@@ -355,9 +351,7 @@ impl RollIntegrator for RapierIntegrator {
         inputs: &RollInputs,
         h_s: f64,
     ) -> Result<StepAverages, MbdError> {
-        // The relative slack keeps decimal rounding from adding a sub-step (1e-4 / 5e-7 is
-        // 200.00000000000003 in f64): a sub-step may exceed max_substep_s by 1e-12 relative.
-        let n = ((h_s / p.max_substep_s * (1.0 - SUBSTEP_SLACK)).ceil() as usize).max(1);
+        let n = p.substeps(h_s, 1);
         let dt = h_s / n as f64;
         self.integration_parameters.dt = dt;
         let mut impulse = [0.0; 2];

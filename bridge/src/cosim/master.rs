@@ -606,12 +606,5 @@ pub struct WallTime {
 fn read_state(unit: &dyn CoSimulationUnit, v: &RollVariables) -> Result<RollState, MbdError> {
     let mut y = [0.0; 6];
     unit.get_real(&v.state, &mut y)?;
-    Ok(RollState {
-        x_m: y[0],
-        v_x_m_per_s: y[1],
-        psi_rad: y[2],
-        psi_rate_rad_per_s: y[3],
-        spin_angle_rad: y[4],
-        spin_rate_rad_per_s: y[5],
-    })
+    Ok(RollState::from_array(y))
 }
