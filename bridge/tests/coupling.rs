@@ -357,3 +357,17 @@ fn bladder_bottom_out_stops_the_run_with_a_clear_message() {
     assert!(message.contains("bottom"), "{message}");
     assert!(message.contains("t = "), "{message}");
 }
+
+/// A run that ends on a shortened step leaves the fixed H as it was for the next steps.
+#[test]
+fn a_shortened_last_step_does_not_change_a_fixed_interval() {
+    let mut sim = master(
+        spring_bed(0.0, 0.0, 1e-6),
+        constant_press(0.5 * FORCE_N, 0.5 * FORCE_N),
+        settings(Ordering::GaussSeidel, Extrapolation::Linear, 100),
+    );
+    sim.run_until(1.05e-3, |_, _| Ok(())).unwrap();
+    assert!((sim.time_s() - 1.05e-3).abs() < 1e-12);
+    assert!((sim.next_h_s() - 1e-4).abs() < 1e-15);
+    assert!((sim.step().unwrap().h_s - 1e-4).abs() < 1e-15);
+}

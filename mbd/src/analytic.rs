@@ -3,7 +3,7 @@
 //! engine, as the reference for verifying the other models and the coupling.
 //!
 //! Each `do_step(t, h)` takes `n = max(16, ceil(h / max_substep_s))` equal RK4 sub-steps
-//! (`max_substep_s` default 1e-5 s, well below the end stop's period 2π√(M/k_stop) ≈ 3.4 ms).
+//! (`max_substep_s` default 5e-7 s, chosen for rapier; far below the end stop's period 2π√(M/k_stop) ≈ 3.4 ms).
 //! RK4 integrates the stop-free motion under constant forces (a quadratic in t) exactly up to
 //! rounding. The step's mean stop reactions are the RK4 quadrature of the same stages.
 //!

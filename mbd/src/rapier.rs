@@ -48,7 +48,7 @@
 //! is exact and the position leads the exact one by `½·a·t·dt`: first order in `dt`. Coupled to
 //! a bed spring, that lead acts as a damping of about ω·dt/4 against the analytic model: on a
 //! 1e9 N/m bed (ω ≈ 577 rad/s, H = 1e-4 s, 20 ms) the x trajectories of the two models differ by
-//! 0.9 % of the excursion at the default `max_substep_s` = 1e-5 s and by 0.046 % at 5e-7 s
+//! 0.9 % of the excursion at `max_substep_s` = 1e-5 s and by 0.046 % at the default 5e-7 s
 //! (tests/rapier_roll.rs), so choose the sub-step for the accuracy needed. The default is well
 //! inside the stability limit of the end stop (`dt < 2/ω_stop`, ω_stop = √(k_stop/M) ≈
 //! 1.8e3 rad/s).

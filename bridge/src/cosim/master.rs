@@ -300,7 +300,11 @@ impl<B: Bed> CoSimulation<B> {
 
     /// The next step's H, s.
     pub fn next_h_s(&self) -> f64 {
-        self.history.next_steps as f64 * self.bed.dt_s()
+        let steps = match self.settings.control {
+            StepControl::Fixed { steps } => steps,
+            StepControl::Adaptive { .. } => self.history.next_steps,
+        };
+        steps as f64 * self.bed.dt_s()
     }
 
     /// Ends the MBD unit's simulation.
@@ -339,13 +343,19 @@ impl<B: Bed> CoSimulation<B> {
     /// Takes one coupling step (retrying smaller ones after rejections when H is adaptive).
     /// On an error the units are left where the failure happened; nothing is retried.
     pub fn step(&mut self) -> Result<StepRecord, CosimError> {
+        self.step_at_most(u64::MAX)
+    }
+
+    /// [`CoSimulation::step`] with H at most `max_steps` bed time steps (the cap applies to this
+    /// step only).
+    fn step_at_most(&mut self, max_steps: u64) -> Result<StepRecord, CosimError> {
         let started = Instant::now();
-        let result = self.step_timed();
+        let result = self.step_timed(max_steps);
         self.wall_time.steps_s += started.elapsed().as_secs_f64();
         result
     }
 
-    fn step_timed(&mut self) -> Result<StepRecord, CosimError> {
+    fn step_timed(&mut self, max_steps: u64) -> Result<StepRecord, CosimError> {
         let adaptive = matches!(self.settings.control, StepControl::Adaptive { .. });
         let mut rejections = 0;
         loop {
@@ -354,7 +364,11 @@ impl<B: Bed> CoSimulation<B> {
             } else {
                 None
             };
-            let steps = self.history.next_steps;
+            let steps = match self.settings.control {
+                StepControl::Fixed { steps } => steps,
+                StepControl::Adaptive { .. } => self.history.next_steps,
+            }
+            .min(max_steps);
             let attempt = self.attempt(steps)?;
             let Some((record, error_ratio)) = attempt else {
                 // The MBD unit discarded the step: retry smaller.
@@ -560,12 +574,7 @@ impl<B: Bed> CoSimulation<B> {
         if left < 1.0 {
             return Ok(None);
         }
-        let wanted = match self.settings.control {
-            StepControl::Fixed { steps } => steps,
-            StepControl::Adaptive { .. } => self.history.next_steps,
-        };
-        self.history.next_steps = wanted.min(left as u64);
-        self.step().map(Some)
+        self.step_at_most(left as u64).map(Some)
     }
 
     /// Steps until the time reaches `end_s` (as [`CoSimulation::step_until`]), calling `each` with
