@@ -54,7 +54,18 @@ fn settings(ordering: Ordering, extrapolation: Extrapolation, steps: u64) -> Cou
 
 /// The master on an analytic roll (x0 = 0: the roll just touches the bed, at rest).
 fn master(bed: SpringBed, press: Press, settings: CouplingSettings) -> CoSimulation<SpringBed> {
+    master_from(bed, press, settings, 0.0)
+}
+
+/// The master on an analytic roll starting at rest at `x_initial_m`.
+fn master_from(
+    bed: SpringBed,
+    press: Press,
+    settings: CouplingSettings,
+    x_initial_m: f64,
+) -> CoSimulation<SpringBed> {
     let parameters = [
+        ("x_initial_m", x_initial_m),
         ("mass_kg", MASS_KG),
         ("bearing_spacing_m", B_M),
         ("roll_length_m", L_M),
@@ -137,7 +148,8 @@ fn equilibrium_gap_and_frequency_match_the_closed_form() {
 }
 
 /// The damping ratio of the roll on the undamped bed from the growth of its amplitude
-/// A = √((x − x_eq)² + (ẋ/ω)²) over `periods` periods at ωH = `omega_h`.
+/// A = √((x − x_eq)² + (ẋ/ω)²) over `periods` periods at ωH = `omega_h`, starting at rest 10 %
+/// of the static compression away from the equilibrium (so that the roll stays on the bed).
 fn measured_damping_ratio(
     ordering: Ordering,
     extrapolation: Extrapolation,
@@ -147,14 +159,16 @@ fn measured_damping_ratio(
     let omega = omega_rad_per_s();
     let h = omega_h / omega;
     let substeps = 20;
-    let mut sim = master(
+    let x_eq = -FORCE_N / K_BED_N_PER_M;
+    let x0 = 0.9 * x_eq;
+    let mut sim = master_from(
         spring_bed(0.0, 0.0, h / substeps as f64),
         constant_press(0.5 * FORCE_N, 0.5 * FORCE_N),
         settings(ordering, extrapolation, substeps),
+        x0,
     );
-    let x_eq = -FORCE_N / K_BED_N_PER_M;
     let amplitude = |x: f64, v: f64| ((x - x_eq).powi(2) + (v / omega).powi(2)).sqrt();
-    let a0 = amplitude(0.0, 0.0);
+    let a0 = amplitude(x0, 0.0);
     let mut last = (0.0, a0);
     let end = periods * 2.0 * std::f64::consts::PI / omega;
     sim.run_until(end, |_, r| {
@@ -175,10 +189,28 @@ fn held_inputs_damp_negatively_and_linear_extrapolation_removes_it() {
     let linear = measured_damping_ratio(Ordering::GaussSeidel, Extrapolation::Linear, omega_h, 3.0);
     let expected = -omega_h / 4.0;
     eprintln!(
-        "ωH = {omega_h}: held ζ = {held:.5} (expected {expected:.5}), linear ζ = {linear:.6} \
+        "ωH = {omega_h}: held ζ = {held:.5} (expected {expected:.5}), linear ζ = {linear:.2e} \
          ((ωH)³/5.5 = {:.6})",
         omega_h.powi(3) / 5.5
     );
+    assert!(
+        ((held - expected) / expected).abs() <= 0.2,
+        "held ζ {held} vs {expected}"
+    );
+    assert!(linear.abs() <= 0.1 * held.abs(), "linear ζ {linear}");
+}
+
+/// Jacobi ordering with held inputs: the MBD sees the previous interval's load, computed from the
+/// pose held at its start, so the force lags the interval's midpoint by 1.5 H: ζ ≈ −3ωH/4 (within
+/// 20 %; the exact discrete system gives −0.0738 at ωH = 0.1); linear extrapolation of pose and
+/// load cuts it by more than ten times.
+#[test]
+fn jacobi_held_inputs_lag_one_and_a_half_intervals() {
+    let omega_h = 0.1;
+    let held = measured_damping_ratio(Ordering::Jacobi, Extrapolation::Hold, omega_h, 3.0);
+    let linear = measured_damping_ratio(Ordering::Jacobi, Extrapolation::Linear, omega_h, 3.0);
+    let expected = -0.75 * omega_h;
+    eprintln!("Jacobi, ωH = {omega_h}: held ζ = {held:.5} (expected {expected:.5}), linear ζ = {linear:.2e}");
     assert!(
         ((held - expected) / expected).abs() <= 0.2,
         "held ζ {held} vs {expected}"

@@ -18,7 +18,8 @@ pub enum Ordering {
     #[default]
     GaussSeidel,
     /// Both units from the values at t only: the bed with the predicted motion, the MBD with the bed
-    /// load extrapolated from the previous intervals (the units could run in parallel).
+    /// load extrapolated from the previous intervals (the units could run in parallel; the first
+    /// step, with no previous interval, is Gauss–Seidel).
     Jacobi,
 }
 
@@ -477,9 +478,13 @@ impl<B: Bed> CoSimulation<B> {
                 time_s: t_s,
                 source,
             })?;
+        // The first Jacobi step has no earlier load to extrapolate: it takes its own, as
+        // Gauss–Seidel does (a zero load would kick the roll by F·H/M).
         let bed_input = match self.settings.ordering {
-            Ordering::GaussSeidel => bed.clone(),
-            Ordering::Jacobi => self.extrapolated_load(t_s + 0.5 * h_s, bed.wrenches.len()),
+            Ordering::Jacobi if !self.history.loads.is_empty() => {
+                self.extrapolated_load(t_s + 0.5 * h_s)
+            }
+            _ => bed.clone(),
         };
 
         let at = |source| CosimError::Mbd {
@@ -532,14 +537,11 @@ impl<B: Bed> CoSimulation<B> {
         )))
     }
 
-    /// The Jacobi bed load for the interval centred at `centre_s`, from the previous intervals.
-    fn extrapolated_load(&self, centre_s: f64, bodies: usize) -> BedLoad {
-        let zero = || BedLoad {
-            wrenches: vec![Default::default(); bodies],
-            ..BedLoad::default()
-        };
+    /// The Jacobi bed load for the interval centred at `centre_s`, from the previous intervals
+    /// (at least one).
+    fn extrapolated_load(&self, centre_s: f64) -> BedLoad {
         match (self.settings.extrapolation, self.history.loads.as_slice()) {
-            (_, []) => zero(),
+            (_, []) => BedLoad::default(),
             (Extrapolation::Hold, [(_, last), ..]) | (Extrapolation::Linear, [(_, last)]) => {
                 last.clone()
             }
