@@ -49,6 +49,7 @@ fn settings(ordering: Ordering, extrapolation: Extrapolation, steps: u64) -> Cou
         ordering,
         extrapolation,
         control: StepControl::Fixed { steps },
+        release_s: 0.0,
     }
 }
 
@@ -320,6 +321,7 @@ fn adaptive_steps_with_rejections_match_a_fine_fixed_run() {
                 ordering: Ordering::GaussSeidel,
                 extrapolation: Extrapolation::Linear,
                 control,
+                release_s: 0.0,
             },
             &parameters,
         )
@@ -402,4 +404,29 @@ fn a_shortened_last_step_does_not_change_a_fixed_interval() {
     assert!((sim.time_s() - 1.05e-3).abs() < 1e-12);
     assert!((sim.next_h_s() - 1e-4).abs() < 1e-15);
     assert!((sim.step().unwrap().h_s - 1e-4).abs() < 1e-15);
+}
+
+/// Before `release_s` the roll stays exactly at its initial pose whatever the bed and the
+/// cylinders do; after it, it moves.
+#[test]
+fn the_roll_is_held_until_its_release() {
+    let mut held = settings(Ordering::GaussSeidel, Extrapolation::Linear, 10);
+    held.release_s = 2e-3;
+    let mut sim = master_from(
+        spring_bed(0.0, 0.0, 1e-6),
+        constant_press(0.5 * FORCE_N, 0.5 * FORCE_N),
+        held,
+        0.5 * GAP_AT_X0_M,
+    );
+    sim.run_until(2e-3, |_, r| {
+        assert_eq!(r.roll.x_m, 0.5 * GAP_AT_X0_M);
+        assert_eq!(r.roll.v_x_m_per_s, 0.0);
+        Ok(())
+    })
+    .unwrap();
+    sim.step().unwrap();
+    assert!(
+        sim.roll().x_m < 0.5 * GAP_AT_X0_M,
+        "the cylinders push it in once released"
+    );
 }

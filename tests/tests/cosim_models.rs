@@ -96,6 +96,7 @@ fn fixed(steps: u64) -> CouplingSettings {
         ordering: Ordering::GaussSeidel,
         extrapolation: Extrapolation::Linear,
         control: StepControl::Fixed { steps },
+        release_s: 0.0,
     }
 }
 

@@ -61,6 +61,7 @@ fn coupled_bed(tiles: usize, mbd: MbdChoice) -> Result<BuiltScene> {
                 control: StepControl::Fixed {
                     steps: INTERVAL_STEPS,
                 },
+                release_s: 0.0,
             },
             mbd,
         }),

@@ -86,6 +86,10 @@ pub struct CouplingSettings {
     pub extrapolation: Extrapolation,
     /// H and its control.
     pub control: StepControl,
+    /// The floating roll is held at its initial pose until this time, s (the MBD unit is stepped
+    /// with zero inputs; the bed's load is still computed and recorded): a machine starts with
+    /// the feed arriving at the initial gap.
+    pub release_s: f64,
 }
 
 /// Counts of the step-size control.
@@ -491,13 +495,17 @@ impl<B: Bed> CoSimulation<B> {
             time_s: t_s,
             source,
         };
-        let inputs = [
-            bed_input.force_x_n,
-            bed_input.moment_z_n_m,
-            bed_input.torque_spin_n_m,
-            press.ds_n,
-            press.nds_n,
-        ];
+        let inputs = if t_s + 0.5 * dt < self.settings.release_s {
+            [0.0; 5]
+        } else {
+            [
+                bed_input.force_x_n,
+                bed_input.moment_z_n_m,
+                bed_input.torque_spin_n_m,
+                press.ds_n,
+                press.nds_n,
+            ]
+        };
         self.mbd
             .set_real(&self.variables.inputs, &inputs)
             .map_err(at)?;

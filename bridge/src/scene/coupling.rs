@@ -273,6 +273,7 @@ pub(super) fn resolve(
             ExtrapolationEntry::Hold => Extrapolation::Hold,
         },
         control,
+        release_s: ctx.non_negative(key("release_s"), roll.release_s, "s")?,
     };
     let mbd = match &f.mbd.model {
         None => MbdChoice::default(),

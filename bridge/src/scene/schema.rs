@@ -104,6 +104,9 @@ pub struct FloatingRollEntry {
     /// Largest MBD integration sub-step, s.
     #[serde(default = "default_max_substep")]
     pub max_substep_s: f64,
+    /// The roll is held at its scene position until this time, s.
+    #[serde(default)]
+    pub release_s: f64,
 }
 
 fn default_roll_mass() -> f64 {
