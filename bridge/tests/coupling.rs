@@ -8,7 +8,7 @@ use hpgr_bridge::cosim::{
     SpringBed, StepControl,
 };
 use hpgr_bridge::hydraulics::{Accumulator, Cylinder};
-use hpgr_mbd::AnalyticRoll;
+use hpgr_mbd::{AnalyticRoll, MbdError};
 
 const MASS_KG: f64 = 3000.0;
 const K_BED_N_PER_M: f64 = 1e9;
@@ -429,4 +429,101 @@ fn the_roll_is_held_until_its_release() {
         sim.roll().x_m < 0.5 * GAP_AT_X0_M,
         "the cylinders push it in once released"
     );
+}
+
+/// An analytic roll that discards every step longer than `limit_s` (as a unit with its own error
+/// control would), to drive the master's discard handling.
+struct DiscardingRoll {
+    inner: AnalyticRoll,
+    limit_s: f64,
+}
+
+impl hpgr_mbd::CoSimulationUnit for DiscardingRoll {
+    fn model_description(&self) -> &hpgr_mbd::ModelDescription {
+        self.inner.model_description()
+    }
+    fn life_cycle(&self) -> hpgr_mbd::LifeCycle {
+        self.inner.life_cycle()
+    }
+    fn setup(&mut self, start: f64, stop: Option<f64>, tol: Option<f64>) -> Result<(), MbdError> {
+        self.inner.setup(start, stop, tol)
+    }
+    fn enter_initialization(&mut self) -> Result<(), MbdError> {
+        self.inner.enter_initialization()
+    }
+    fn exit_initialization(&mut self) -> Result<(), MbdError> {
+        self.inner.exit_initialization()
+    }
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Result<(), MbdError> {
+        self.inner.set_real(vr, values)
+    }
+    fn get_real(&self, vr: &[u32], values: &mut [f64]) -> Result<(), MbdError> {
+        self.inner.get_real(vr, values)
+    }
+    fn do_step(&mut self, t_s: f64, h_s: f64) -> Result<hpgr_mbd::StepOutcome, MbdError> {
+        if h_s > self.limit_s {
+            return Ok(hpgr_mbd::StepOutcome::Discard);
+        }
+        self.inner.do_step(t_s, h_s)
+    }
+    fn get_state(&self) -> Result<hpgr_mbd::UnitState, MbdError> {
+        self.inner.get_state()
+    }
+    fn set_state(&mut self, state: &hpgr_mbd::UnitState) -> Result<(), MbdError> {
+        self.inner.set_state(state)
+    }
+    fn terminate(&mut self) -> Result<(), MbdError> {
+        self.inner.terminate()
+    }
+}
+
+/// A discarded step is retried smaller when H is adaptive, and is an error when it cannot be
+/// made smaller (fixed H, or already the smallest H) — never an endless retry.
+#[test]
+fn discarded_steps_are_retried_smaller_or_reported() {
+    let run = |control: StepControl| {
+        let unit = DiscardingRoll {
+            inner: AnalyticRoll::new(),
+            limit_s: 2.5e-5,
+        };
+        let mut sim = CoSimulation::new(
+            spring_bed(0.0, 0.0, 1e-6),
+            Box::new(unit),
+            constant_press(0.5 * FORCE_N, 0.5 * FORCE_N),
+            CouplingSettings {
+                ordering: Ordering::GaussSeidel,
+                extrapolation: Extrapolation::Linear,
+                control,
+                release_s: 0.0,
+            },
+            &[("mass_kg", MASS_KG), ("max_substep_s", 1e-6)],
+        )
+        .unwrap();
+        let result = sim.run_until(1e-3, |_, r| {
+            assert!(r.h_s <= 2.5e-5 + 1e-15);
+            Ok(())
+        });
+        (result, sim.stats())
+    };
+    let (result, stats) = run(StepControl::Adaptive {
+        tolerance_m: 1.0,
+        initial_steps: 100,
+        min_steps: 1,
+        max_steps: 100,
+    });
+    result.unwrap();
+    assert!(stats.rejected > 0 && stats.accepted > 0, "{stats:?}");
+    for control in [
+        StepControl::Fixed { steps: 100 },
+        StepControl::Adaptive {
+            tolerance_m: 1.0,
+            initial_steps: 50,
+            min_steps: 50,
+            max_steps: 100,
+        },
+    ] {
+        let err = run(control).0.unwrap_err();
+        assert!(matches!(err, CosimError::Discarded { .. }), "{err}");
+        assert!(err.to_string().contains("cannot be made smaller"), "{err}");
+    }
 }

@@ -5,7 +5,8 @@
 //! Each `do_step(t, h)` takes `n = max(16, ceil(h / max_substep_s))` equal RK4 sub-steps
 //! (`max_substep_s` default 5e-7 s, chosen for rapier; far below the end stop's period 2π√(M/k_stop) ≈ 3.4 ms).
 //! RK4 integrates the stop-free motion under constant forces (a quadratic in t) exactly up to
-//! rounding. The step's mean stop reactions are the RK4 quadrature of the same stages.
+//! rounding; a free spin in the regularised band of bearing friction (linear in ω) and the
+//! penalty stops are integrated to fourth order. The step's mean stop reactions are the RK4 quadrature of the same stages.
 //!
 //! This model never returns `Discard`: it has no error estimate to reject a step by.
 

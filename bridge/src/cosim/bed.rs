@@ -78,7 +78,7 @@ pub trait Bed: Send {
 /// along the roll). Where the compression `δ(y) = x_c + s y − (x − y ψ)` is positive the bed pushes
 /// the roll along +x with `(k/L) δ − (c/L)(ẋ − y ψ̇)` per unit length; the integrals over the
 /// contact part of [−L/2, L/2] are exact. The mean over an interval is the midpoint rule over
-/// sub-steps of `dt_s`, as the DEM samples its forces once per sub-step.
+/// sub-steps of `dt_s` (second order; the DEM samples its forces once per sub-step, at its end).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SpringBed {
     /// Total stiffness k (all of the roll in contact), N/m.

@@ -11,9 +11,11 @@ use super::CosimError;
 /// The DEM solver as a [`Bed`] (borrowed for the run: it stays the scene's when the run ends).
 ///
 /// The floating roll's body is posed as `position = p0 + x e_x`, `orientation = R_z(ψ) R_y(θ) q0`
-/// (p0, q0: its pose at t = 0; θ: the spin angle), with velocity `ẋ e_x` and angular velocity
+/// (p0, q0: its pose when the bed is made, where the MBD unit's x, ψ and spin angle θ are zero;
+/// its axis q0 e_y along y, as the scene checks), with velocity `ẋ e_x` and angular velocity
 /// `ψ̇ e_z + R_z(ψ) ω e_y`. The load on the roll is the solver's impulse-averaged wrench on that
-/// body: force x, moment z about its origin (the roll centre), torque about the roll axis.
+/// body, rolling-resistance couples included: force x, moment z about its origin (the roll
+/// centre), torque about the roll axis (at the interval's mid-skew).
 pub struct DemBed<'a> {
     dem: &'a mut Dem,
     floating_body: usize,
@@ -114,11 +116,14 @@ impl Bed for DemBed<'_> {
         }
         let report = self.dem.advance(h_s).map_err(dem_err)?;
         let w = report.wrench[self.floating_body];
-        let axis = DQuat::from_rotation_z(motion.at(h_s).psi_rad) * DVec3::Y;
+        // The roll feels the rolling-resistance couples too (they are kept apart in the wrench
+        // only so that power can exclude them, as EDEM's does).
+        let torque_nm = w.torque_nm + w.rolling_torque_nm;
+        let axis = DQuat::from_rotation_z(motion.at(0.5 * h_s).psi_rad) * DVec3::Y;
         Ok(BedLoad {
             force_x_n: w.force_n.x,
-            moment_z_n_m: w.torque_nm.z,
-            torque_spin_n_m: w.torque_nm.dot(axis),
+            moment_z_n_m: torque_nm.z,
+            torque_spin_n_m: torque_nm.dot(axis),
             wrenches: report.wrench,
         })
     }

@@ -351,69 +351,99 @@ impl<B: Bed> CoSimulation<B> {
         self.step_at_most(u64::MAX)
     }
 
-    /// [`CoSimulation::step`] with H at most `max_steps` bed time steps (the cap applies to this
+    /// [`CoSimulation::step`] with H at most `cap_steps` bed time steps (the cap applies to this
     /// step only).
-    fn step_at_most(&mut self, max_steps: u64) -> Result<StepRecord, CosimError> {
+    fn step_at_most(&mut self, cap_steps: u64) -> Result<StepRecord, CosimError> {
         let started = Instant::now();
-        let result = self.step_timed(max_steps);
+        let result = self.step_timed(cap_steps);
         self.wall_time.steps_s += started.elapsed().as_secs_f64();
         result
     }
 
-    fn step_timed(&mut self, max_steps: u64) -> Result<StepRecord, CosimError> {
-        let adaptive = matches!(self.settings.control, StepControl::Adaptive { .. });
+    fn step_timed(&mut self, cap_steps: u64) -> Result<StepRecord, CosimError> {
+        let dt = self.bed.dt_s();
+        let t_s = self.history.time_s;
+        if (self.bed.time_s() - t_s).abs() > 0.5 * dt {
+            return Err(CosimError::State(format!(
+                "the bed is at t = {} s but the master at t = {t_s} s: a step failed part way \
+                 and the co-simulation cannot go on",
+                self.bed.time_s()
+            )));
+        }
+        // A held roll is released at `release_s` exactly: the step before it ends there.
+        let to_release = ((self.settings.release_s - t_s) / dt).round();
+        let cap_steps = if to_release >= 1.0 {
+            cap_steps.min(to_release as u64)
+        } else {
+            cap_steps
+        };
+        // One snapshot serves every retry: a rollback restores exactly that state.
+        let snapshot = match self.settings.control {
+            StepControl::Adaptive { .. } => Some(self.get_state()?),
+            StepControl::Fixed { .. } => None,
+        };
         let mut rejections = 0;
         loop {
-            let snapshot = if adaptive {
-                Some(self.get_state()?)
-            } else {
-                None
-            };
             let steps = match self.settings.control {
                 StepControl::Fixed { steps } => steps,
                 StepControl::Adaptive { .. } => self.history.next_steps,
             }
-            .min(max_steps);
+            .min(cap_steps);
             let attempt = self.attempt(steps)?;
-            let Some((record, error_ratio)) = attempt else {
-                // The MBD unit discarded the step: retry smaller.
-                let snapshot = snapshot.ok_or_else(|| CosimError::Mbd {
-                    time_s: self.history.time_s,
-                    source: MbdError::InvalidValue {
-                        name: "do_step".into(),
-                        value: steps as f64 * self.bed.dt_s(),
-                        reason: "the MBD unit discarded a step of fixed size".into(),
+            let (snapshot, min_steps, max_steps) = match (&snapshot, self.settings.control) {
+                (
+                    Some(snapshot),
+                    StepControl::Adaptive {
+                        min_steps,
+                        max_steps,
+                        ..
                     },
-                })?;
-                self.reject(&snapshot, steps, f64::INFINITY)?;
+                ) => (snapshot, min_steps, max_steps),
+                _ => {
+                    // Fixed H: a discarded step cannot be retried smaller.
+                    let Some((record, _)) = attempt else {
+                        return Err(CosimError::Discarded {
+                            time_s: t_s,
+                            h_s: steps as f64 * dt,
+                        });
+                    };
+                    self.history.stats.accepted += 1;
+                    return Ok(record);
+                }
+            };
+            let Some((record, error_ratio)) = attempt else {
+                // The MBD unit discarded the step: retry smaller, down to the smallest H.
+                if steps <= min_steps {
+                    return Err(CosimError::Discarded {
+                        time_s: t_s,
+                        h_s: steps as f64 * dt,
+                    });
+                }
+                self.reject(snapshot, steps, f64::INFINITY, min_steps)?;
                 rejections += 1;
                 continue;
             };
-            if let StepControl::Adaptive {
-                min_steps,
-                max_steps,
-                ..
-            } = self.settings.control
-            {
-                let q = self.settings.extrapolation.error_order();
-                if error_ratio > 1.0 && steps > min_steps {
-                    if let Some(snapshot) = snapshot {
-                        self.reject(&snapshot, steps, error_ratio)?;
-                    }
-                    rejections += 1;
-                    continue;
-                }
-                if error_ratio > 1.0 {
-                    self.history.stats.forced_accepts += 1;
-                }
-                let factor = if error_ratio > 0.0 {
-                    (SAFETY * error_ratio.powf(-1.0 / q)).min(MAX_GROWTH)
-                } else {
-                    MAX_GROWTH
-                };
-                self.history.next_steps =
-                    ((steps as f64 * factor).floor() as u64).clamp(min_steps, max_steps);
+            if error_ratio.is_nan() {
+                return Err(CosimError::State(format!(
+                    "the step from t = {t_s} s has a non-finite error estimate"
+                )));
             }
+            let q = self.settings.extrapolation.error_order();
+            if error_ratio > 1.0 && steps > min_steps {
+                self.reject(snapshot, steps, error_ratio, min_steps)?;
+                rejections += 1;
+                continue;
+            }
+            if error_ratio > 1.0 {
+                self.history.stats.forced_accepts += 1;
+            }
+            let factor = if error_ratio > 0.0 {
+                (SAFETY * error_ratio.powf(-1.0 / q)).min(MAX_GROWTH)
+            } else {
+                MAX_GROWTH
+            };
+            self.history.next_steps =
+                ((steps as f64 * factor).floor() as u64).clamp(min_steps, max_steps);
             self.history.stats.accepted += 1;
             return Ok(StepRecord {
                 error_ratio,
@@ -423,17 +453,15 @@ impl<B: Bed> CoSimulation<B> {
         }
     }
 
-    /// Rolls back to `snapshot` and shrinks H after a rejected step of `steps` with error ratio
-    /// `error_ratio`.
+    /// Rolls back to `snapshot` and shrinks H (not below `min_steps`) after a rejected step of
+    /// `steps` with error ratio `error_ratio`.
     fn reject(
         &mut self,
         snapshot: &CoSimulationState,
         steps: u64,
         error_ratio: f64,
+        min_steps: u64,
     ) -> Result<(), CosimError> {
-        let StepControl::Adaptive { min_steps, .. } = self.settings.control else {
-            return Ok(());
-        };
         let stats = self.history.stats;
         self.set_state(snapshot)?;
         let q = self.settings.extrapolation.error_order();
@@ -495,17 +523,25 @@ impl<B: Bed> CoSimulation<B> {
             time_s: t_s,
             source,
         };
-        let inputs = if t_s + 0.5 * dt < self.settings.release_s {
-            [0.0; 5]
+        // Before its release the roll is held: it gets (and the record shows) no load at all.
+        let (bed_input, press) = if t_s + 0.5 * dt < self.settings.release_s {
+            (
+                BedLoad {
+                    wrenches: vec![Default::default(); bed.wrenches.len()],
+                    ..BedLoad::default()
+                },
+                PressForces::default(),
+            )
         } else {
-            [
-                bed_input.force_x_n,
-                bed_input.moment_z_n_m,
-                bed_input.torque_spin_n_m,
-                press.ds_n,
-                press.nds_n,
-            ]
+            (bed_input, press)
         };
+        let inputs = [
+            bed_input.force_x_n,
+            bed_input.moment_z_n_m,
+            bed_input.torque_spin_n_m,
+            press.ds_n,
+            press.nds_n,
+        ];
         self.mbd
             .set_real(&self.variables.inputs, &inputs)
             .map_err(at)?;
@@ -521,7 +557,8 @@ impl<B: Bed> CoSimulation<B> {
                 let half_b = 0.5 * self.press.bearing_spacing_m;
                 let dx = (predicted.x_m - roll.x_m).abs();
                 let dpsi = (predicted.psi_rad - roll.psi_rad).abs() * half_b;
-                dx.max(dpsi) / tolerance_m
+                // The worst bearing: |Δx ± (b/2)Δψ| ≤ |Δx| + (b/2)|Δψ|.
+                (dx + dpsi) / tolerance_m
             }
         };
 

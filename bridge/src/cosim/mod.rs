@@ -52,6 +52,16 @@ pub enum CosimError {
         /// The hydraulic model's error.
         source: HydraulicsError,
     },
+    /// The MBD unit discarded a step that cannot be made smaller (fixed H, or the smallest H).
+    #[error(
+        "MBD unit at t = {time_s:.6} s: discarded a step of {h_s:e} s that cannot be made smaller"
+    )]
+    Discarded {
+        /// Time of the step, s.
+        time_s: f64,
+        /// The step's H, s.
+        h_s: f64,
+    },
     /// The coupling settings are inconsistent.
     #[error("coupling settings: {0}")]
     Settings(String),

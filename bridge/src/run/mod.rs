@@ -510,13 +510,16 @@ fn run_coupled(
         error = result.err();
     }
     let loop_s = loop_clock.elapsed().as_secs_f64();
-    let time_s = sim.time_s();
-    let (recorded, error) = close_recording(recording, time_s, error);
+    // The recording's clock is the DEM's (a failed step may have advanced it past the master's).
+    let time_s = sim.bed().dem().time_s();
+    let (recorded, mut error) = close_recording(recording, time_s, error);
     let stats = sim.stats();
     let wall = sim.wall_time();
     let roll = sim.roll();
     let gaps = read_gaps(sim.mbd());
-    let _ = sim.terminate();
+    if let Err(e) = sim.terminate() {
+        error.get_or_insert(e.into());
+    }
     let mean = |impulse: f64| {
         if interval_sum > 0.0 {
             impulse / interval_sum

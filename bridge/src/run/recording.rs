@@ -206,14 +206,18 @@ impl RunRecording {
             return Ok(());
         }
         let t = dem.time_s();
-        if !force && t + 1e-12 < self.next_particles_s {
+        let half_dt = 0.5 * dem.config().dt_s;
+        if !force && t + half_dt < self.next_particles_s {
             return Ok(());
         }
         let p = dem.particles();
         let positions: Vec<[f64; 3]> = p.position_m.iter().map(|v| v.to_array()).collect();
         self.recorder
             .write_particles(time_ns(t), WORLD_FRAME, &positions, &p.radius_m)?;
-        self.next_particles_s = t + self.particles_interval_s;
+        // On a fixed grid of the interval (no drift when steps overshoot it).
+        while self.next_particles_s <= t + half_dt {
+            self.next_particles_s += self.particles_interval_s;
+        }
         Ok(())
     }
 
@@ -226,11 +230,16 @@ impl RunRecording {
         coupled: Option<(&StepRecord, &dyn CoSimulationUnit, CouplingStats)>,
     ) -> Result<(), RunError> {
         let time_s = dem.time_s();
+        let half_dt = 0.5 * dem.config().dt_s;
         self.maybe_write_particles(dem, false)?;
-        if self.scalars_interval_s > 0.0 && time_s + 1e-12 < self.next_scalars_s {
-            return Ok(());
+        if self.scalars_interval_s > 0.0 {
+            if time_s + half_dt < self.next_scalars_s {
+                return Ok(());
+            }
+            while self.next_scalars_s <= time_s + half_dt {
+                self.next_scalars_s += self.scalars_interval_s;
+            }
         }
-        self.next_scalars_s = time_s + self.scalars_interval_s;
         let t = time_ns(time_s);
         self.write_poses(dem)?;
         for (channel, w) in self.bodies.iter().zip(wrenches) {
