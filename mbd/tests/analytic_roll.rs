@@ -1,27 +1,11 @@
 //! Tests of the co-simulation contract's life cycle and of `AnalyticRoll` against closed-form
 //! motion. The test acts as the co-simulation master.
 
-use hpgr_mbd::analytic::vr;
+mod common;
+
+use common::{get, stepping};
+use hpgr_mbd::analytic::{vr, Rk4Integrator};
 use hpgr_mbd::{AnalyticRoll, CoSimulationUnit, LifeCycle, MbdError, StepOutcome};
-
-/// A unit set up from t = 0 and in step mode, with parameters `params` (vr, value) applied in
-/// initialization.
-fn stepping_unit(params: &[(u32, f64)]) -> AnalyticRoll {
-    let mut u = AnalyticRoll::new();
-    u.setup(0.0, None, None).unwrap();
-    u.enter_initialization().unwrap();
-    let (vrs, vals): (Vec<u32>, Vec<f64>) = params.iter().copied().unzip();
-    u.set_real(&vrs, &vals).unwrap();
-    u.exit_initialization().unwrap();
-    assert_eq!(u.life_cycle(), LifeCycle::Stepping);
-    u
-}
-
-fn get(u: &AnalyticRoll, r: u32) -> f64 {
-    let mut v = [0.0];
-    u.get_real(&[r], &mut v).unwrap();
-    v[0]
-}
 
 const ALL_OUTPUTS: [u32; 9] = [
     vr::X_M,
@@ -105,7 +89,7 @@ fn other_calls_out_of_order_are_errors() {
 
 #[test]
 fn setting_an_output_or_a_parameter_while_stepping_is_an_error() {
-    let mut u = stepping_unit(&[]);
+    let mut u = stepping::<Rk4Integrator>(&[]);
     let e = u.set_real(&[vr::X_M], &[1.0]).unwrap_err();
     assert!(
         matches!(e, MbdError::NotSettable { value_reference, .. } if value_reference == vr::X_M),
@@ -129,7 +113,7 @@ fn setting_an_output_or_a_parameter_while_stepping_is_an_error() {
 
 #[test]
 fn unknown_value_reference_and_length_mismatch_are_errors() {
-    let mut u = stepping_unit(&[]);
+    let mut u = stepping::<Rk4Integrator>(&[]);
     assert_eq!(
         u.set_real(&[9999], &[1.0]).unwrap_err(),
         MbdError::UnknownValueReference(9999)
@@ -204,7 +188,7 @@ fn constant_forces_give_exact_quadratic_motion() {
     let (m, i_z, b) = (3000.0, 250.0, 0.72);
     let x0 = 0.004;
     let (f_bed, m_bed, f_ds, f_nds) = (1.25e6, 0.0, 0.58e6, 0.54e6);
-    let mut u = stepping_unit(&[
+    let mut u = stepping::<Rk4Integrator>(&[
         (vr::MASS_KG, m),
         (vr::YAW_INERTIA_KG_M2, i_z),
         (vr::BEARING_SPACING_M, b),
@@ -258,7 +242,7 @@ fn constant_forces_give_exact_quadratic_motion() {
 fn unequal_cylinders_skew_the_roll() {
     let (i_z, b) = (250.0, 0.72);
     let (f_ds, f_nds) = (1.0e5, 0.0);
-    let mut u = stepping_unit(&[
+    let mut u = stepping::<Rk4Integrator>(&[
         (vr::YAW_INERTIA_KG_M2, i_z),
         (vr::BEARING_SPACING_M, b),
         (vr::X_MIN_M, -1.0),
@@ -288,7 +272,7 @@ fn unequal_cylinders_skew_the_roll() {
 fn end_stop_holds_the_roll() {
     let k = 1e10;
     let f = 1.12e6;
-    let mut u = stepping_unit(&[
+    let mut u = stepping::<Rk4Integrator>(&[
         (vr::X_MIN_M, 0.0),
         (vr::X_INITIAL_M, 0.001),
         (vr::STOP_STIFFNESS_N_PER_M, k),
@@ -311,7 +295,7 @@ fn end_stop_holds_the_roll() {
 /// get_state → do_step → set_state → do_step gives bit-identical outputs; Discard never occurs.
 #[test]
 fn state_round_trip_is_bit_identical() {
-    let mut u = stepping_unit(&[(vr::X_INITIAL_M, 0.0005)]);
+    let mut u = stepping::<Rk4Integrator>(&[(vr::X_INITIAL_M, 0.0005)]);
     u.set_real(
         &[
             vr::BED_FORCE_X_N,
@@ -358,7 +342,7 @@ fn state_round_trip_is_bit_identical() {
 fn skew_stop_holds_the_roll_and_gaps_follow_the_pose() {
     let (b, l, k, limit, g0) = (0.72, 0.32, 1e10, 0.002, 0.005);
     let moment = 2.0e5;
-    let mut u = stepping_unit(&[
+    let mut u = stepping::<Rk4Integrator>(&[
         (vr::BEARING_SPACING_M, b),
         (vr::ROLL_LENGTH_M, l),
         (vr::STOP_STIFFNESS_N_PER_M, k),
@@ -383,7 +367,7 @@ fn skew_stop_holds_the_roll_and_gaps_follow_the_pose() {
     assert_eq!(get(&u, vr::GAP_DS_M), g0 + x + l / 2.0 * psi);
     assert_eq!(get(&u, vr::GAP_NDS_M), g0 + x - l / 2.0 * psi);
     // With skew held, the same moment does nothing.
-    let mut held = stepping_unit(&[(vr::SKEW_FREE, 0.0), (vr::X_MIN_M, -1.0)]);
+    let mut held = stepping::<Rk4Integrator>(&[(vr::SKEW_FREE, 0.0), (vr::X_MIN_M, -1.0)]);
     held.set_real(&[vr::BED_MOMENT_Z_N_M], &[moment]).unwrap();
     held.do_step(0.0, h).unwrap();
     assert_eq!(get(&held, vr::PSI_RAD), 0.0);
@@ -404,7 +388,7 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
         // Fewer sub-steps: less rounding accumulated in the 1e-12 comparisons.
         (vr::MAX_SUBSTEP_S, 1e-5),
     ];
-    let mut u = stepping_unit(&common);
+    let mut u = stepping::<Rk4Integrator>(&common);
     let torque = 2000.0;
     u.set_real(&[vr::BED_TORQUE_SPIN_N_M], &[torque]).unwrap();
     let h = 1e-3;
@@ -425,7 +409,7 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
         "angle {angle} vs {want_angle}"
     );
 
-    let mut at_rest = stepping_unit(&[
+    let mut at_rest = stepping::<Rk4Integrator>(&[
         common[0], common[1], common[2], common[3], common[5], common[6],
     ]);
     at_rest
@@ -440,7 +424,7 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
         "creep {creep}"
     );
 
-    let mut driven = stepping_unit(&[
+    let mut driven = stepping::<Rk4Integrator>(&[
         (vr::SPIN_RATE_INITIAL_RAD_PER_S, 1.0),
         (vr::X_MIN_M, -1.0),
         common[6],

@@ -2,37 +2,17 @@
 //! against `AnalyticRoll` on the same coupled problems, and its snapshots. The test acts as the
 //! co-simulation master. Numbers worth reading are printed (`cargo test -- --nocapture`).
 
+mod common;
+
 use std::time::Instant;
 
+use common::{get, set, stepping};
 use hpgr_mbd::analytic::vr;
-use hpgr_mbd::floating_roll::{RollIntegrator, RollParameters, RollUnit};
+use hpgr_mbd::floating_roll::{RollIntegrator, RollParameters};
 use hpgr_mbd::rapier::RapierIntegrator;
 use hpgr_mbd::{
     AnalyticRoll, CoSimulationUnit, LifeCycle, MbdError, ModelKind, RapierRoll, StepOutcome,
 };
-
-/// A unit of model `I` set up from t = 0 and in step mode, with parameters `params`
-/// (vr, value) applied in initialization.
-fn stepping<I: RollIntegrator>(params: &[(u32, f64)]) -> RollUnit<I> {
-    let mut u = RollUnit::<I>::new();
-    u.setup(0.0, None, None).unwrap();
-    u.enter_initialization().unwrap();
-    let (vrs, vals): (Vec<u32>, Vec<f64>) = params.iter().copied().unzip();
-    u.set_real(&vrs, &vals).unwrap();
-    u.exit_initialization().unwrap();
-    assert_eq!(u.life_cycle(), LifeCycle::Stepping);
-    u
-}
-
-fn get(u: &impl CoSimulationUnit, r: u32) -> f64 {
-    let mut v = [0.0];
-    u.get_real(&[r], &mut v).unwrap();
-    v[0]
-}
-
-fn set(u: &mut impl CoSimulationUnit, r: u32, value: f64) {
-    u.set_real(&[r], &[value]).unwrap();
-}
 
 const ALL_OUTPUTS: [u32; 14] = [
     vr::X_M,
