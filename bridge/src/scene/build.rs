@@ -521,12 +521,7 @@ impl Scene {
             periodic,
             resort_every_rebuilds: sim.resort_every_rebuilds,
         };
-        let body_motions: Vec<(String, DVec3, DVec3)> = bodies
-            .iter()
-            .zip(&body_velocities)
-            .map(|(b, &(v, w))| (b.name.clone(), v, w))
-            .collect();
-        let coupling = super::coupling::resolve(&ctx, f, &body_motions, dt_s)?;
+        let coupling = super::coupling::resolve(&ctx, f, &bodies, dt_s)?;
         let recording = &f.recording;
         for (field, v) in [
             ("particles_interval_s", recording.particles_interval_s),

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use glam::DVec3;
+use hpgr_dem::BodySpec;
 use hpgr_mbd::process::{default_server_path, ProcessOptions, ProcessUnit};
 use hpgr_mbd::{CoSimulationUnit, MbdError, ModelKind};
 
@@ -89,11 +90,11 @@ pub struct CoupledScene {
 }
 
 /// Resolves the coupled sections of `f`, or `None` for a pure-DEM scene. `bodies` are the DEM's
-/// body names with their prescribed (velocity, angular velocity); `dt_s` is the DEM time step.
+/// bodies at t = 0 with their prescribed velocities; `dt_s` is the DEM time step.
 pub(super) fn resolve(
     ctx: &Ctx,
     f: &SceneFile,
-    bodies: &[(String, DVec3, DVec3)],
+    bodies: &[BodySpec],
     dt_s: f64,
 ) -> Result<Option<CoupledScene>, SceneError> {
     let Some(roll) = &f.floating_roll else {
@@ -108,7 +109,7 @@ pub(super) fn resolve(
     let key = |field: &str| format!("floating_roll.{field}");
     let floating_body = bodies
         .iter()
-        .position(|b| b.0 == roll.body)
+        .position(|b| b.name == roll.body)
         .filter(|&b| b > 0)
         .ok_or_else(|| {
             ctx.err(
@@ -119,7 +120,19 @@ pub(super) fn resolve(
                 ),
             )
         })?;
-    let (_, velocity, spin) = bodies[floating_body];
+    let state = bodies[floating_body].state;
+    let (velocity, spin) = (state.velocity_m_s, state.spin_rad_s);
+    let axis = state.orientation * DVec3::Y;
+    if (axis - DVec3::Y).length() > 1e-9 {
+        return Err(ctx.err(
+            key("body"),
+            format!(
+                "body `{}` floats about the machine's y axis: its orientation must keep its local \
+                 y axis along y (it turns it to {axis})",
+                roll.body
+            ),
+        ));
+    }
     if velocity != DVec3::ZERO || spin.x != 0.0 || spin.z != 0.0 {
         return Err(ctx.err(
             key("body"),

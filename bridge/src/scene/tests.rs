@@ -298,3 +298,16 @@ fn the_tiny_scene_runs_and_writes_its_particles() {
     assert!(lines[1].starts_with("0,") && lines[2].starts_with("1,"));
     assert!(lines[1..].iter().all(|l| l.split(',').count() == 11));
 }
+
+/// A floating roll whose body is turned off the y axis is refused, naming the key.
+#[test]
+fn a_floating_roll_off_the_y_axis_is_refused() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../recordings/press-bed/scene.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "position_m = [0.028, 0.0, 0.0]",
+        "position_m = [0.028, 0.0, 0.0]\naxis = [1.0, 0.0, 0.0]\nangle_deg = 10.0",
+    );
+    let err = Scene::parse(&text, &path).unwrap().build().unwrap_err();
+    assert_eq!(err.key(), "floating_roll.body", "{err}");
+    assert!(err.to_string().contains("local y axis"), "{err}");
+}
