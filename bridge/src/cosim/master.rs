@@ -305,11 +305,15 @@ impl<B: Bed> CoSimulation<B> {
 
     /// The next step's H, s.
     pub fn next_h_s(&self) -> f64 {
-        let steps = match self.settings.control {
+        self.planned_steps() as f64 * self.bed.dt_s()
+    }
+
+    /// The next step's H before any cap, bed time steps.
+    fn planned_steps(&self) -> u64 {
+        match self.settings.control {
             StepControl::Fixed { steps } => steps,
             StepControl::Adaptive { .. } => self.history.next_steps,
-        };
-        steps as f64 * self.bed.dt_s()
+        }
     }
 
     /// Ends the MBD unit's simulation.
@@ -384,11 +388,7 @@ impl<B: Bed> CoSimulation<B> {
         };
         let mut rejections = 0;
         loop {
-            let steps = match self.settings.control {
-                StepControl::Fixed { steps } => steps,
-                StepControl::Adaptive { .. } => self.history.next_steps,
-            }
-            .min(cap_steps);
+            let steps = self.planned_steps().min(cap_steps);
             let attempt = self.attempt(steps)?;
             let (snapshot, min_steps, max_steps) = match (&snapshot, self.settings.control) {
                 (
