@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod cosim;
 pub mod hydraulics;
+pub mod machine;
 pub mod record;
 pub mod run;
 pub mod scene;

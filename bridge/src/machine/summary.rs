@@ -1,0 +1,120 @@
+//! The machine's result over its steady window: the figures of PHYSICS.md §7 averaged, in SI
+//! (as in the summary JSON), and the table in the field's units that `hpgr run` prints and
+//! `hpgr report` writes.
+
+use serde::{Deserialize, Serialize};
+
+/// Seconds per hour.
+const S_PER_H: f64 = 3600.0;
+
+/// Averages of the machine sensors over the steady window, SI units.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct MachineSummary {
+    /// Start of the window the averages are over, s.
+    pub steady_start_s: f64,
+    /// End of that window, s.
+    pub steady_end_s: f64,
+    /// Whether the window was detected as steady (false: the run ended before the gap, the
+    /// power and the throughput settled, or the scene set the window; see `steady_note`).
+    pub steady_detected: bool,
+    /// How the window was chosen.
+    pub steady_note: String,
+    /// Roll diameter D (to the stud tips), m.
+    pub roll_diameter_m: f64,
+    /// Roll length L simulated (the slice width in a periodic slice), m.
+    pub roll_length_m: f64,
+    /// Peripheral speed U of the fixed roll, m/s.
+    pub speed_m_per_s: f64,
+    /// Mass rate through the "rolls" sensor (as wide as the rolls), kg/s.
+    pub throughput_rolls_kg_per_s: f64,
+    /// Mass rate outside the rolls' width (through the "total" sensor, 1.25 L wide, less the
+    /// rolls' part), kg/s.
+    pub throughput_bypass_kg_per_s: f64,
+    /// Mass rate through the "total" sensor, kg/s.
+    pub throughput_total_kg_per_s: f64,
+    /// Power of the fixed roll (torque about its axis × spin, rolling resistance excluded), W.
+    pub power_fixed_w: f64,
+    /// Power of the floating roll, W.
+    pub power_floating_w: f64,
+    /// Both rolls, W.
+    pub power_w: f64,
+    /// Working gap at the drive-side end, m.
+    pub gap_ds_m: f64,
+    /// Working gap at the non-drive-side end, m.
+    pub gap_nds_m: f64,
+    /// Mean working gap, m.
+    pub gap_m: f64,
+    /// Mean total cylinder force, N.
+    pub cylinder_force_n: f64,
+    /// Specific throughput Q/(D L U) with Q the total throughput, kg/m³ (the field's
+    /// t·s/(h·m³) is this × 3.6).
+    pub specific_throughput_kg_per_m3: f64,
+    /// Specific energy P/Q (total throughput), J/kg (kWh/t is this / 3600).
+    pub specific_energy_j_per_kg: f64,
+    /// Centres of the axial profile bins, m (y along the roll axis).
+    pub profile_bin_centres_m: Vec<f64>,
+    /// Compressive force per bin from the gap to 100 mm above it, N.
+    pub force_profile_n: Vec<f64>,
+    /// Compressive force per bin 100–200 mm above the gap, N.
+    pub force_profile_upper_n: Vec<f64>,
+    /// Mass flow per bin just below the gap, kg/s.
+    pub flow_profile_kg_per_s: Vec<f64>,
+    /// Mass fed into the machine over the whole run, kg.
+    pub fed_kg: f64,
+    /// Mass discharged (removed below the rolls) over the whole run, kg.
+    pub discharged_kg: f64,
+    /// Mass held in the machine at the end, kg.
+    pub held_kg: f64,
+}
+
+impl MachineSummary {
+    /// `fed − held − discharged` relative to `fed` (0 when nothing was fed).
+    pub fn mass_balance_error(&self) -> f64 {
+        if self.fed_kg > 0.0 {
+            (self.fed_kg - self.held_kg - self.discharged_kg) / self.fed_kg
+        } else {
+            0.0
+        }
+    }
+
+    /// The summary table in the field's units (t/h, kW, mm, kWh/t, t·s/(h·m³)), Markdown.
+    pub fn table_markdown(&self) -> String {
+        let t_per_h = |kg_per_s: f64| kg_per_s * S_PER_H / 1000.0;
+        let rows: [(&str, String); 12] = [
+            ("throughput between the rolls (t/h)", fmt(t_per_h(self.throughput_rolls_kg_per_s), 2)),
+            ("throughput bypass (t/h)", fmt(t_per_h(self.throughput_bypass_kg_per_s), 2)),
+            ("throughput total (t/h)", fmt(t_per_h(self.throughput_total_kg_per_s), 2)),
+            ("power, fixed roll (kW)", fmt(self.power_fixed_w / 1000.0, 2)),
+            ("power, floating roll (kW)", fmt(self.power_floating_w / 1000.0, 2)),
+            ("power, total (kW)", fmt(self.power_w / 1000.0, 2)),
+            ("working gap, mean (mm)", fmt(self.gap_m * 1000.0, 2)),
+            ("working gap, DS / NDS (mm)", format!("{} / {}", fmt(self.gap_ds_m * 1000.0, 2), fmt(self.gap_nds_m * 1000.0, 2))),
+            ("cylinder force (kN)", fmt(self.cylinder_force_n / 1000.0, 1)),
+            ("specific throughput (t·s/(h·m³))", fmt(self.specific_throughput_kg_per_m3 * 3.6, 1)),
+            ("specific energy (kWh/t)", fmt(self.specific_energy_j_per_kg / S_PER_H, 3)),
+            ("mass balance (fed − held − discharged) / fed", format!("{:.2e}", self.mass_balance_error())),
+        ];
+        let mut out = format!(
+            "steady window {:.3}–{:.3} s ({}); D = {} mm, L = {} mm, U = {} m/s\n\n| quantity | value |\n|---|---|\n",
+            self.steady_start_s,
+            self.steady_end_s,
+            self.steady_note,
+            fmt(self.roll_diameter_m * 1000.0, 1),
+            fmt(self.roll_length_m * 1000.0, 1),
+            fmt(self.speed_m_per_s, 3),
+        );
+        for (name, value) in rows {
+            out.push_str(&format!("| {name} | {value} |\n"));
+        }
+        out
+    }
+}
+
+/// `x` with `digits` decimals, or `–` when it is not a number.
+fn fmt(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "–".to_string()
+    }
+}
