@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use hpgr_bridge::bench::{coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
+use hpgr_bridge::machine::Generation;
 use hpgr_bridge::record::RunMetadata;
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
 use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene};
@@ -45,6 +46,9 @@ enum Command {
         /// Write the run summary to this JSON file.
         #[arg(long, value_name = "FILE.json")]
         summary: Option<PathBuf>,
+        /// Run the machine's periodic slice ([machine.quick]) instead of its full length.
+        #[arg(long)]
+        quick: bool,
     },
     /// Validates a scene without running it and describes it.
     Check {
@@ -150,6 +154,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             threads,
             final_particles,
             summary,
+            quick,
         } => run_command(
             &scene,
             RunFlags {
@@ -159,6 +164,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 threads,
                 final_particles,
                 summary,
+                quick,
             },
         ),
         Command::Check { scene } => check_command(&scene),
@@ -198,9 +204,10 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-/// Loads and builds a scene, printing its warnings on stderr.
-fn load(path: &Path) -> Result<BuiltScene> {
-    let built = Scene::load(path)?.build()?;
+/// Loads and builds a scene (a machine's periodic slice with `quick`), printing its warnings on
+/// stderr.
+fn load(path: &Path, quick: bool) -> Result<BuiltScene> {
+    let built = Scene::load(path)?.build_with(Generation { quick })?;
     for w in &built.warnings {
         eprintln!("warning: {w}");
     }
@@ -215,6 +222,7 @@ struct RunFlags {
     threads: Option<usize>,
     final_particles: Option<PathBuf>,
     summary: Option<PathBuf>,
+    quick: bool,
 }
 
 fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
@@ -237,7 +245,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         builder = builder.num_threads(n);
     }
     let pool = builder.build().context("building the thread pool")?;
-    let mut scene = load(path)?;
+    let mut scene = load(path, flags.quick)?;
     let scene_text =
         std::fs::read(path).with_context(|| format!("reading `{}`", path.display()))?;
     let mut metadata = RunMetadata::new();
@@ -274,6 +282,9 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     }
     if let Some(recording) = &summary.recording {
         eprintln!("recorded {recording}");
+    }
+    if let Some(m) = &summary.machine {
+        println!("{}", m.table_markdown());
     }
     if let Some(e) = &summary.error {
         bail!("{name}: run failed after {} steps: {e}", summary.steps);
@@ -316,7 +327,7 @@ fn exchange_command(round_trips: usize) -> Result<()> {
 }
 
 fn check_command(path: &Path) -> Result<()> {
-    let scene = load(path)?;
+    let scene = load(path, false)?;
     let dem = &scene.dem;
     let mut kinds: Vec<(&str, usize)> = Vec::new();
     for w in dem.walls() {

@@ -3,7 +3,9 @@
 //! A factory inserts at the scheduled times `start_s + k · period_s` (k = 0, 1, …). At each
 //! one it owes the mass of its target up to the end of the coming period:
 //! `rate · (t_k − start_s + period_s)` (capped by the total) for [`FactoryTarget::MassRate`],
-//! the whole mass for [`FactoryTarget::UpToMass`]. It inserts particles while the mass inserted
+//! the whole mass for [`FactoryTarget::UpToMass`], and for [`FactoryTarget::KeepMass`] (choke
+//! feeding) what it inserted so far plus the shortfall of the mass present in its control region
+//! below the set mass. It inserts particles while the mass inserted
 //! plus half the next particle's mass does not exceed the mass owed, so that after each insertion
 //! the mass inserted is within half a particle's mass of the mass owed.
 //!
@@ -15,8 +17,8 @@
 //! particle nor one inserted before it; after [`ATTEMPTS_PER_PARTICLE`] rejected draws the
 //! insertion stops and the mass still owed is carried over to the next insertion time (and
 //! reported by [`FactoryState::unplaced_kg`]). Overlap with walls is not checked: the region
-//! must be clear of walls. Periodic images are not checked either: keep the region away from
-//! a periodic boundary by one particle diameter.
+//! must be clear of walls. With a periodic boundary the solver adds the images of the particles
+//! near it to the spheres to avoid, so a region may span the whole periodic cell.
 
 use std::collections::HashMap;
 
@@ -147,6 +149,15 @@ pub enum FactoryTarget {
         /// Mass, kg.
         kg: f64,
     },
+    /// Keeps the mass of the particles whose centres lie in `control` at `kg` (a choke-fed
+    /// hopper): at each insertion time it inserts the shortfall. The caller (the solver) counts
+    /// the mass present before each insertion ([`FactoryState::set_control_mass_kg`]).
+    KeepMass {
+        /// Set mass in the control region, kg.
+        kg: f64,
+        /// The region whose content is kept (world frame), e.g. the hopper.
+        control: Region,
+    },
 }
 
 /// A particle factory: where, what and how much it inserts.
@@ -207,6 +218,14 @@ impl FactorySpec {
                     return bad(format!("mass must be positive, got {kg} kg"));
                 }
             }
+            FactoryTarget::KeepMass { kg, control } => {
+                if !(kg > 0.0 && kg.is_finite()) {
+                    return bad(format!("set mass must be positive, got {kg} kg"));
+                }
+                control.validate().map_err(|e| {
+                    DemError::InvalidInput(format!("factory `{}`: control region: {e}", self.name))
+                })?;
+            }
         }
         if !(self.period_s > 0.0 && self.period_s.is_finite()) {
             return bad(format!(
@@ -253,7 +272,12 @@ impl FactorySpec {
         }
         let t_k = self.scheduled_time_s(k);
         state.insertions_done = k + 1;
-        let owed_kg = self.owed_kg(t_k);
+        let owed_kg = match self.target {
+            FactoryTarget::KeepMass { kg, .. } => {
+                state.inserted_kg + (kg - state.control_mass_kg).max(0.0)
+            }
+            _ => self.owed_kg(t_k),
+        };
         let probs = self.sizes.number_probabilities();
         let mass_of = |class: usize| {
             let d = self.sizes.classes[class].diameter_m;
@@ -305,6 +329,14 @@ impl FactorySpec {
         out
     }
 
+    /// The region whose content a [`FactoryTarget::KeepMass`] factory keeps.
+    pub fn control_region(&self) -> Option<Region> {
+        match self.target {
+            FactoryTarget::KeepMass { control, .. } => Some(control),
+            _ => None,
+        }
+    }
+
     /// Time of the k-th scheduled insertion, s.
     fn scheduled_time_s(&self, k: u64) -> f64 {
         self.start_s + k as f64 * self.period_s
@@ -315,6 +347,7 @@ impl FactorySpec {
         match self.target {
             FactoryTarget::MassRate { total_kg, .. } => total_kg,
             FactoryTarget::UpToMass { kg } => Some(kg),
+            FactoryTarget::KeepMass { .. } => None,
         }
     }
 
@@ -326,6 +359,8 @@ impl FactorySpec {
                 total_kg.map_or(m, |t| m.min(t))
             }
             FactoryTarget::UpToMass { kg } => kg,
+            // Set by the content of the control region at the insertion (see `insertions`).
+            FactoryTarget::KeepMass { .. } => 0.0,
         }
     }
 }
@@ -357,6 +392,7 @@ pub struct FactoryState {
     unplaced_kg: f64,
     failed_insertions: u64,
     finished: bool,
+    control_mass_kg: f64,
 }
 
 impl FactoryState {
@@ -375,6 +411,7 @@ impl FactoryState {
             unplaced_kg: 0.0,
             failed_insertions: 0,
             finished: false,
+            control_mass_kg: 0.0,
         }
     }
 
@@ -402,6 +439,11 @@ impl FactoryState {
     /// Number of insertion times at which not everything owed could be placed.
     pub fn failed_insertions(&self) -> u64 {
         self.failed_insertions
+    }
+
+    /// Sets the mass now in the control region of a [`FactoryTarget::KeepMass`] factory, kg.
+    pub fn set_control_mass_kg(&mut self, kg: f64) {
+        self.control_mass_kg = kg;
     }
 
     /// True once the factory has inserted its total mass.
@@ -634,6 +676,50 @@ mod tests {
         assert!((state.inserted_kg() - kg).abs() <= 0.5 * sphere_mass(d));
         assert_eq!(state.next_time_s(&f), None);
         assert!(f.insertions(&mut state, t + 1.0, &[], &[]).is_empty());
+    }
+
+    #[test]
+    fn keep_mass_inserts_the_shortfall_of_its_control_region() {
+        let d = 0.005;
+        let set_kg = 100.0 * sphere_mass(d);
+        let control = Region::Box {
+            min_m: DVec3::new(0.0, 0.0, -0.1),
+            max_m: DVec3::splat(0.1),
+        };
+        let f = spec(
+            FactoryTarget::KeepMass {
+                kg: set_kg,
+                control,
+            },
+            SizeDistribution::mono(d),
+        );
+        f.validate().unwrap();
+        let mut state = FactoryState::new(&f, DENSITY);
+        let mut positions: Vec<DVec3> = Vec::new();
+        let mut radii: Vec<f64> = Vec::new();
+        let present = |positions: &[DVec3]| {
+            positions.iter().filter(|x| control.contains(**x)).count() as f64 * sphere_mass(d)
+        };
+        for k in 0..6 {
+            state.set_control_mass_kg(present(&positions));
+            for p in f.insertions(&mut state, k as f64 * f.period_s, &positions, &radii) {
+                positions.push(p.position_m);
+                radii.push(p.radius_m);
+            }
+            // Within half a particle of the set mass after each insertion.
+            assert!(
+                (present(&positions) - set_kg).abs() <= 0.5 * sphere_mass(d) + 1e-15,
+                "insertion {k}: {} kg present, set {set_kg} kg",
+                present(&positions)
+            );
+            // Discharge 30 particles below the control region between insertions.
+            for x in positions.iter_mut().take(30 * (k + 1)).skip(30 * k) {
+                x.z = -1.0;
+            }
+        }
+        assert!((state.inserted_kg() - 250.0 * sphere_mass(d)).abs() <= sphere_mass(d));
+        assert!(!state.is_finished());
+        assert_eq!(f.total_kg(), None);
     }
 
     fn class_counts(basis: FractionBasis) -> (Vec<f64>, Vec<f64>, Vec<f64>) {

@@ -14,6 +14,7 @@ pub mod material;
 pub mod neighbor;
 pub mod outlet;
 pub mod particles;
+pub mod profile;
 pub mod region;
 pub mod rng;
 pub mod solver;
@@ -28,6 +29,7 @@ pub use factory::{
 pub use material::{Interaction, Material, MaterialTable};
 pub use neighbor::Periodic;
 pub use outlet::{OutletSpec, OutletState};
+pub use profile::ForceProfileSpec;
 pub use particles::{NewParticle, ParticleSet};
 pub use region::Region;
 pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};

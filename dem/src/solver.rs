@@ -7,6 +7,8 @@
 //! 4. per particle: partner sides gathered, wall contacts, second half kick;
 //! 5. body wrenches reduced in candidate order.
 
+use std::borrow::Cow;
+
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -16,6 +18,7 @@ use crate::contact::walls::particle_walls;
 use crate::contact::{rolling_tag, Features, Kinematics, RollingModel};
 use crate::factory::{FactorySpec, FactoryState};
 use crate::material::MaterialTable;
+use crate::profile::ForceProfileSpec;
 use crate::neighbor::pair_list::{CHUNK, NEW_SLOT};
 use crate::neighbor::{MultiGrid, PairList, Periodic, WallList};
 use crate::outlet::{OutletSpec, OutletState, OUTLET_INTERVAL_STEPS};
@@ -112,6 +115,9 @@ pub struct StepReport {
     pub wrench: Vec<Wrench>,
     /// Sub-steps taken.
     pub substeps: u64,
+    /// Impulse-averaged force profile over the interval, N, band-major (see
+    /// [`crate::profile`]); empty without a profile.
+    pub force_profile_n: Vec<f64>,
 }
 
 /// What the force pass does after the forces, per particle.
@@ -156,6 +162,13 @@ pub struct Dem {
     scratch: Scratch,
     factory_specs: Vec<FactorySpec>,
     outlet_specs: Vec<OutletSpec>,
+    force_profile: Option<ForceProfile>,
+}
+
+/// A force profile's settings and, per body, its weight (zero for bodies that do not count).
+struct ForceProfile {
+    spec: ForceProfileSpec,
+    weight_by_body: Vec<DVec3>,
 }
 
 impl Dem {
@@ -238,6 +251,7 @@ impl Dem {
             scratch: Scratch::default(),
             factory_specs: Vec::new(),
             outlet_specs: Vec::new(),
+            force_profile: None,
         })
     }
 
@@ -467,6 +481,8 @@ impl Dem {
             }
         }
         let mut impulse = vec![Wrench::default(); motions.len()];
+        let mut profile_impulse =
+            vec![0.0; self.force_profile.as_ref().map_or(0, |p| p.spec.bins * p.spec.bands())];
         if !self.state.forces_computed {
             self.scratch.bodies_now = self.state.bodies.clone();
             self.rebuild();
@@ -508,6 +524,9 @@ impl Dem {
                 },
             );
             self.reduce_wall_wrench(&mut impulse, dt);
+            if let Some(profile) = &self.force_profile {
+                self.accumulate_force_profile(profile, &mut profile_impulse, dt);
+            }
             self.state.bodies.clone_from(&self.scratch.bodies_now);
             self.state.step += 1;
             self.state.time_s += dt;
@@ -522,9 +541,13 @@ impl Dem {
                 rolling_torque_nm: w.rolling_torque_nm / h_s,
             };
         }
+        for f in &mut profile_impulse {
+            *f /= h_s;
+        }
         Ok(StepReport {
             wrench: impulse,
             substeps,
+            force_profile_n: profile_impulse,
         })
     }
 
@@ -711,6 +734,28 @@ impl Dem {
         s.rebuilds += 1;
     }
 
+    /// Adds `dt ×` this step's weighted wall forces to the bins of the particles making them.
+    fn accumulate_force_profile(&self, profile: &ForceProfile, impulse: &mut [f64], dt: f64) {
+        let list = &self.state.wall_list;
+        let x = &self.state.particles.position_m;
+        for i in 0..x.len() {
+            let (first, end) = (list.offsets[i] as usize, list.offsets[i + 1] as usize);
+            if first == end {
+                continue;
+            }
+            let Some(bin) = profile.spec.bin_of(x[i]) else {
+                continue;
+            };
+            for c in first..end {
+                let body = self.walls[list.wall[c] as usize].body;
+                let w = profile.weight_by_body[body];
+                if w != DVec3::ZERO {
+                    impulse[bin] += w.dot(self.scratch.wall_wrench[c].force_n) * dt;
+                }
+            }
+        }
+    }
+
     fn reduce_wall_wrench(&self, impulse: &mut [Wrench], dt: f64) {
         let list = &self.state.wall_list;
         for (c, w) in list.wall.iter().enumerate() {
@@ -722,6 +767,30 @@ impl Dem {
 
 /// Factories and outlets.
 impl Dem {
+    /// Sets the force profile reported by every [`Dem::advance`] (`None`: no profile).
+    pub fn set_force_profile(&mut self, spec: Option<ForceProfileSpec>) -> Result<(), DemError> {
+        self.force_profile = match spec {
+            None => None,
+            Some(spec) => {
+                spec.validate(self.state.bodies.len())?;
+                let mut weight_by_body = vec![DVec3::ZERO; self.state.bodies.len()];
+                for &(b, w) in &spec.bodies {
+                    weight_by_body[b] += w;
+                }
+                Some(ForceProfile {
+                    spec,
+                    weight_by_body,
+                })
+            }
+        };
+        Ok(())
+    }
+
+    /// The force profile's settings, if one is set.
+    pub fn force_profile(&self) -> Option<&ForceProfileSpec> {
+        self.force_profile.as_ref().map(|p| &p.spec)
+    }
+
     /// Adds a particle factory; returns its index. Its first insertion happens at the first
     /// sub-step starting at or after its start time (see [`crate::factory`]).
     pub fn add_factory(&mut self, spec: FactorySpec) -> Result<usize, DemError> {
@@ -827,11 +896,24 @@ impl Dem {
         }
         if factory_due {
             for f in 0..self.factory_specs.len() {
+                if let Some(control) = self.factory_specs[f].control_region() {
+                    let p = &self.state.particles;
+                    let kg = (0..p.len())
+                        .filter(|&i| control.contains(p.position_m[i]))
+                        .map(|i| p.mass_kg[i])
+                        .sum();
+                    self.state.factories[f].set_control_mass_kg(kg);
+                }
+                let (positions, radii) = placement_obstacles(
+                    &self.state.particles,
+                    self.config.periodic,
+                    self.factory_specs[f].sizes.max_diameter_m(),
+                );
                 let new = self.factory_specs[f].insertions(
                     &mut self.state.factories[f],
                     now_s,
-                    &self.state.particles.position_m,
-                    &self.state.particles.radius_m,
+                    &positions,
+                    &radii,
                 );
                 for p in &new {
                     self.add_particle(p)?;
@@ -845,6 +927,38 @@ impl Dem {
         }
         Ok(())
     }
+}
+
+/// The spheres a new particle of up to `max_diameter_m` must not overlap: every particle and,
+/// with a periodic boundary, the images of those within reach of it, so that a particle placed
+/// by the boundary cannot overlap one across it.
+fn placement_obstacles(
+    p: &ParticleSet,
+    periodic: Option<Periodic>,
+    max_diameter_m: f64,
+) -> (Cow<'_, [DVec3]>, Cow<'_, [f64]>) {
+    let Some(pb) = periodic else {
+        return (Cow::Borrowed(&p.position_m), Cow::Borrowed(&p.radius_m));
+    };
+    let reach = max_diameter_m + 2.0 * p.radius_m.iter().fold(0.0f64, |a, &r| a.max(r));
+    let mut positions = p.position_m.clone();
+    let mut radii = p.radius_m.clone();
+    let l = pb.length_m();
+    for i in 0..p.len() {
+        let c = p.position_m[i][pb.axis];
+        let shift = if c - pb.lo_m < reach {
+            l
+        } else if pb.hi_m - c < reach {
+            -l
+        } else {
+            continue;
+        };
+        let mut image = p.position_m[i];
+        image[pb.axis] += shift;
+        positions.push(image);
+        radii.push(p.radius_m[i]);
+    }
+    (Cow::Owned(positions), Cow::Owned(radii))
 }
 
 fn select_kernel(f: &Features) -> ForcesFn {

@@ -416,3 +416,65 @@ fn sphere_rolls_across_mesh_triangles_as_on_the_plane() {
         assert!(relative_error(a, expected) < 0.01, "a = {a} vs {expected}");
     });
 }
+
+/// The force profile bins each wall contact by its particle: five spheres of different sizes
+/// resting on a floor (its own body), one per column along y, in a band straddling their centres.
+/// Each column carries its sphere's weight (the floor's share of the force is exact at rest);
+/// a sixth sphere outside the bands counts in no column, and the walls of other bodies not at all.
+#[test]
+fn force_profile_bins_each_sphere_weight_in_its_column() {
+    use hpgr_dem::ForceProfileSpec;
+    let floor = plane_wall("floor", 0, STEEL, DVec3::ZERO, DVec3::Z);
+    let side = plane_wall("side", 1, STEEL, DVec3::new(-0.05, 0.0, 0.0), DVec3::X);
+    let mut dem = Dem::new(
+        config(DT_S, DVec3::new(0.0, 0.0, -GRAVITY_M_S2)),
+        ore_and_steel(interaction(0.2, FRICTION, 0.0)),
+        vec![fixed_body("floor"), fixed_body("side")],
+        vec![floor, side],
+    )
+    .unwrap();
+    let radii = [0.002, 0.003, 0.004, 0.0035, 0.0025];
+    let e_star = effective_modulus_pa(&ore(), &steel());
+    for (k, r) in radii.iter().enumerate() {
+        let m = sphere_mass_kg(&ore(), *r);
+        let overlap = hertz_overlap_m(e_star, *r, m * GRAVITY_M_S2);
+        let y = 0.01 * (k as f64 + 0.5);
+        dem.add_particle(&sphere(*r, ORE, DVec3::new(0.0, y, r - overlap), DVec3::ZERO))
+            .unwrap();
+    }
+    // Out of the bands (its centre above them), at rest on the floor too.
+    dem.add_particle(&sphere(0.006, ORE, DVec3::new(0.0, 0.015, 0.006), DVec3::ZERO))
+        .unwrap();
+    dem.set_force_profile(Some(ForceProfileSpec {
+        bodies: vec![(0, DVec3::new(0.0, 0.0, -1.0)), (1, DVec3::X)],
+        axis: DVec3::Y,
+        start_m: 0.0,
+        bin_width_m: 0.01,
+        bins: 5,
+        up: DVec3::Z,
+        band_edges_m: vec![0.0, 0.0045, 0.0055],
+    }))
+    .unwrap();
+    let report = dem.advance(200.0 * DT_S).unwrap();
+    assert_eq!(report.force_profile_n.len(), 10);
+    for (k, r) in radii.iter().enumerate() {
+        let weight = sphere_mass_kg(&ore(), *r) * GRAVITY_M_S2;
+        let binned = report.force_profile_n[k];
+        assert!(
+            relative_error(binned, weight) < 1e-3,
+            "column {k}: {binned} N against the weight {weight} N"
+        );
+    }
+    assert!(report.force_profile_n[5..].iter().all(|f| *f == 0.0));
+    // A spec naming a body that does not exist is refused.
+    let bad = ForceProfileSpec {
+        bodies: vec![(7, DVec3::X)],
+        axis: DVec3::Y,
+        start_m: 0.0,
+        bin_width_m: 0.01,
+        bins: 5,
+        up: DVec3::Z,
+        band_edges_m: vec![0.0, 0.01],
+    };
+    assert!(dem.set_force_profile(Some(bad)).is_err());
+}

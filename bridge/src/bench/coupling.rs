@@ -51,6 +51,7 @@ fn coupled_bed(tiles: usize, mbd: MbdChoice) -> Result<BuiltScene> {
         body_velocities: vec![(DVec3::ZERO, DVec3::ZERO); bodies],
         rayleigh_time_s: f64::INFINITY,
         warnings: Vec::new(),
+        machine: None,
         coupling: Some(CoupledScene {
             floating_body: 1,
             parameters,

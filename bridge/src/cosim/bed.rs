@@ -42,6 +42,9 @@ pub struct BedLoad {
     pub torque_spin_n_m: f64,
     /// Mean wrench on every body of the bed, in [`Bed::body_names`] order (for the record).
     pub wrenches: Vec<Wrench>,
+    /// The DEM's force profile over the interval, N (empty without one; see
+    /// `hpgr_dem::profile`).
+    pub force_profile_n: Vec<f64>,
 }
 
 /// An opaque snapshot of a bed, from [`Bed::get_state`].
@@ -171,6 +174,7 @@ impl Bed for SpringBed {
             moment_z_n_m,
             torque_spin_n_m: 0.0,
             wrenches: vec![wrench],
+            force_profile_n: Vec::new(),
         })
     }
 

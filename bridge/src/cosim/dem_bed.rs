@@ -125,6 +125,7 @@ impl Bed for DemBed<'_> {
             moment_z_n_m: torque_nm.z,
             torque_spin_n_m: torque_nm.dot(axis),
             wrenches: report.wrench,
+            force_profile_n: report.force_profile_n,
         })
     }
 

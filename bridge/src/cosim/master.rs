@@ -609,6 +609,7 @@ impl<B: Bed> CoSimulation<B> {
                     moment_z_n_m: lin(last.moment_z_n_m, before.moment_z_n_m),
                     torque_spin_n_m: lin(last.torque_spin_n_m, before.torque_spin_n_m),
                     wrenches,
+                    force_profile_n: Vec::new(),
                 }
             }
         }

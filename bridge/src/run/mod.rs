@@ -19,6 +19,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::cosim::{CoSimulation, CosimError, DemBed};
+use crate::machine::steady::summarise;
+use crate::machine::{MachineLayout, MachineSensors, MachineSummary, SensorBlock, StepObservation};
 use crate::record::{LogLevel, RecordError, RunMetadata};
 use crate::scene::particle_csv::final_particles_csv;
 use crate::scene::{BuiltScene, MbdChoice};
@@ -56,6 +58,9 @@ pub enum RunError {
     /// The MBD unit could not be created (the message says which and why).
     #[error("creating the MBD unit: {0}")]
     MbdStart(String),
+    /// The machine's sensors could not be set up.
+    #[error("machine sensors: {0}")]
+    Machine(String),
     /// The MBD unit's variables could not be read for the recording.
     #[error("reading the MBD unit's variables: {0}")]
     MbdRead(MbdError),
@@ -155,6 +160,8 @@ pub struct RunSummary {
     pub bodies: BTreeMap<String, BodySummary>,
     /// The coupled run (`null` for a pure-DEM run).
     pub coupling: Option<CouplingSummary>,
+    /// The machine's figures over the steady window (`null` without a `[machine]`).
+    pub machine: Option<MachineSummary>,
     /// The recording (`null` when not recorded).
     pub recording: Option<String>,
     /// Why the run stopped early (`null` when it completed).
@@ -228,11 +235,11 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
     let bar = progress_bar(options.progress, total_steps);
     let clock = Instant::now();
 
-    let (coupling, recorded, error) = match scene.coupling.clone() {
+    let (coupling, machine, recorded, error) = match scene.coupling.clone() {
         None => {
             let (recorded, error) =
                 run_dem(scene, end_s, options, &mut impulses, &bar, steps_start);
-            (None, recorded, error)
+            (None, None, recorded, error)
         }
         Some(coupled) => {
             let mbd = options.mbd.unwrap_or(coupled.mbd);
@@ -240,6 +247,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
                 &mut scene.dem,
                 &scene.body_velocities,
                 coupled,
+                scene.machine.clone(),
                 mbd,
                 (scene.particles_interval_s, scene.scalars_interval_s),
                 end_s,
@@ -248,7 +256,12 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
                 &bar,
                 steps_start,
             );
-            (outcome.coupling, outcome.recorded, outcome.error)
+            (
+                outcome.coupling,
+                outcome.machine,
+                outcome.recorded,
+                outcome.error,
+            )
         }
     };
     let wall_time_s = clock.elapsed().as_secs_f64();
@@ -313,6 +326,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         outlets,
         bodies,
         coupling,
+        machine,
         recording: recorded,
         error: error.map(|e| e.to_string()),
     }
@@ -415,6 +429,7 @@ fn show_progress(bar: &ProgressBar, dem: &Dem, end_s: f64, steps_start: u64, ext
 /// What a coupled run gives back.
 struct CoupledOutcome {
     coupling: Option<CouplingSummary>,
+    machine: Option<MachineSummary>,
     recorded: Option<String>,
     error: Option<RunError>,
 }
@@ -425,6 +440,7 @@ fn run_coupled(
     dem: &mut Dem,
     body_velocities: &[(DVec3, DVec3)],
     coupled: crate::scene::CoupledScene,
+    machine: Option<MachineLayout>,
     mbd: MbdChoice,
     (particles_interval_s, scalars_interval_s): (f64, f64),
     end_s: f64,
@@ -435,6 +451,7 @@ fn run_coupled(
 ) -> CoupledOutcome {
     let failed = |error: RunError| CoupledOutcome {
         coupling: None,
+        machine: None,
         recorded: None,
         error: Some(error),
     };
@@ -451,6 +468,11 @@ fn run_coupled(
             return failed(RunError::MbdStart(format!("{mbd}: {e}{hint}")));
         }
     };
+    let mut sensors = match machine.map(|layout| MachineSensors::new(layout, dem)).transpose() {
+        Ok(s) => s,
+        Err(e) => return failed(RunError::Machine(e)),
+    };
+    let mut blocks: Vec<SensorBlock> = Vec::new();
     let bed = match DemBed::new(dem, coupled.floating_body, body_velocities.to_vec()) {
         Ok(b) => b,
         Err(e) => return failed(e.into()),
@@ -480,6 +502,11 @@ fn run_coupled(
             Err(e) => error = Some(e),
         }
     }
+    if let (Some(r), Some(s)) = (recording.as_mut(), sensors.as_ref()) {
+        if let Err(e) = r.add_machine_channels(s.layout().bins) {
+            error.get_or_insert(e);
+        }
+    }
     let (mut bed_force_impulse, mut cylinder_impulse, mut interval_sum) = (0.0, 0.0, 0.0);
     let loop_clock = Instant::now();
     if error.is_none() {
@@ -497,6 +524,25 @@ fn run_coupled(
                     )?;
                 }
                 let roll = record.roll;
+                if let Some(s) = sensors.as_mut() {
+                    let half_l = 0.5 * s.layout().length_m;
+                    let gap_m = sim.press().gap_at_x0_m + roll.x_m;
+                    let w = &record.bed.wrenches;
+                    let bodies = s.bodies();
+                    let observation = StepObservation {
+                        h_s: record.h_s,
+                        torque_y_n_m: [w[bodies[0]].torque_nm.y, w[bodies[1]].torque_nm.y],
+                        force_profile_n: &record.bed.force_profile_n,
+                        gaps_m: [gap_m + half_l * roll.psi_rad, gap_m - half_l * roll.psi_rad],
+                        cylinder_force_n: record.press.ds_n + record.press.nds_n,
+                    };
+                    if let Some(block) = s.observe(sim.bed().dem(), &observation) {
+                        if let Some(r) = recording.as_mut() {
+                            r.record_machine(&block)?;
+                        }
+                        blocks.push(block);
+                    }
+                }
                 show_progress(
                     bar,
                     sim.bed().dem(),
@@ -512,6 +558,19 @@ fn run_coupled(
     let loop_s = loop_clock.elapsed().as_secs_f64();
     // The recording's clock is the DEM's (a failed step may have advanced it past the master's).
     let time_s = sim.bed().dem().time_s();
+    let machine = sensors.as_ref().map(|s| {
+        let dem = sim.bed().dem();
+        let mut summary = summarise(&blocks, s.layout());
+        summary.fed_kg = dem.inserted_mass_kg().iter().sum();
+        summary.discharged_kg = dem.removed_mass_kg().iter().sum();
+        summary.held_kg = dem.particles().mass_kg.iter().sum();
+        summary
+    });
+    if let (Some(r), Some(m)) = (recording.as_mut(), machine.as_ref()) {
+        if let Err(e) = r.add_machine_summary(m) {
+            error.get_or_insert(e);
+        }
+    }
     let (recorded, mut error) = close_recording(recording, time_s, error);
     let stats = sim.stats();
     let wall = sim.wall_time();
@@ -554,6 +613,7 @@ fn run_coupled(
     };
     CoupledOutcome {
         coupling: Some(coupling),
+        machine,
         recorded,
         error,
     }

@@ -17,12 +17,16 @@ use hpgr_dem::{Dem, Wrench};
 use hpgr_mbd::{Causality, CoSimulationUnit};
 
 use crate::cosim::{CouplingStats, StepRecord};
+use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
 use crate::record::{
     LogLevel, RecordError, RecordSummary, Recorder, RunMetadata, ScalarChannel, Transform,
 };
 
 use super::scene_view::scene_update;
 use super::RunError;
+
+/// Name of the metadata record that holds a machine run's summary.
+pub const MACHINE_METADATA_NAME: &str = "machine";
 
 /// Root frame of `/tf`.
 pub const WORLD_FRAME: &str = "world";
@@ -88,6 +92,15 @@ pub struct RunRecording {
     next_particles_s: f64,
     scalars_interval_s: f64,
     next_scalars_s: f64,
+    machine: Option<MachineChannels>,
+}
+
+/// The machine's channels: `/machine/sensors` and the three axial profiles.
+struct MachineChannels {
+    sensors: ScalarChannel,
+    force_profile: ScalarChannel,
+    force_profile_upper: ScalarChannel,
+    flow_profile: ScalarChannel,
 }
 
 /// Integer nanoseconds of simulated time.
@@ -172,6 +185,7 @@ impl RunRecording {
             next_particles_s: dem.time_s(),
             scalars_interval_s,
             next_scalars_s: dem.time_s(),
+            machine: None,
         };
         let t = time_ns(dem.time_s());
         recording.recorder.write_scene(t, scene_update(dem))?;
@@ -291,6 +305,49 @@ impl RunRecording {
                 )?;
             }
         }
+        Ok(())
+    }
+
+    /// Adds the machine's channels: `/machine/sensors` ([`SENSOR_FIELDS`]) and the profiles
+    /// `/machine/force_profile`, `/machine/force_profile_upper` (`bin_000_n` …) and
+    /// `/machine/flow_profile` (`bin_000_kg_per_s` …) of `bins` bins.
+    pub fn add_machine_channels(&mut self, bins: usize) -> Result<(), RunError> {
+        let names = |unit: &str| -> Vec<String> {
+            (0..bins).map(|k| format!("bin_{k:03}_{unit}")).collect()
+        };
+        let r = &mut self.recorder;
+        self.machine = Some(MachineChannels {
+            sensors: r.add_scalar_channel("/machine/sensors", &SENSOR_FIELDS)?,
+            force_profile: r.add_scalar_channel("/machine/force_profile", &names("n"))?,
+            force_profile_upper: r
+                .add_scalar_channel("/machine/force_profile_upper", &names("n"))?,
+            flow_profile: r.add_scalar_channel("/machine/flow_profile", &names("kg_per_s"))?,
+        });
+        Ok(())
+    }
+
+    /// Records a block of the machine's sensors at its end time.
+    pub fn record_machine(&mut self, block: &SensorBlock) -> Result<(), RunError> {
+        let Some(m) = &self.machine else {
+            return Ok(());
+        };
+        let t = time_ns(block.end_s);
+        self.recorder.write_scalars(m.sensors, t, &block.values)?;
+        self.recorder
+            .write_scalars(m.force_profile, t, &block.force_profile_n)?;
+        self.recorder
+            .write_scalars(m.force_profile_upper, t, &block.force_profile_upper_n)?;
+        self.recorder
+            .write_scalars(m.flow_profile, t, &block.flow_profile_kg_per_s)?;
+        Ok(())
+    }
+
+    /// Writes the machine's summary as the metadata record `machine` (key `summary_json`), for
+    /// `hpgr report`; call it just before [`RunRecording::finish`].
+    pub fn add_machine_summary(&mut self, summary: &MachineSummary) -> Result<(), RunError> {
+        let json = serde_json::to_string(summary).unwrap_or_default();
+        let entries = std::collections::BTreeMap::from([("summary_json".to_string(), json)]);
+        self.recorder.add_metadata(MACHINE_METADATA_NAME, &entries)?;
         Ok(())
     }
 

@@ -19,6 +19,7 @@ use super::schema::{
     WallEntry,
 };
 use super::{Scene, SceneError, FRAME_BODY};
+use crate::machine::Generation;
 
 /// Default Verlet skin as a fraction of the smallest particle diameter of the scene.
 pub const DEFAULT_SKIN_FRACTION: f64 = 0.2;
@@ -44,6 +45,8 @@ pub struct BuiltScene {
     pub particles_interval_s: f64,
     /// Interval between scalar samples in a recording, s (0: every coupling step).
     pub scalars_interval_s: f64,
+    /// The machine a `[machine]` section generated, for its sensors; `None` without one.
+    pub machine: Option<crate::machine::MachineLayout>,
 }
 
 impl std::fmt::Debug for BuiltScene {
@@ -138,6 +141,41 @@ impl Scene {
     /// file), reads the particle and STL files, resolves the time step and skin, and checks
     /// the time step against the Rayleigh time (an error beyond the limit, a warning near it).
     pub fn build(&self) -> Result<BuiltScene, SceneError> {
+        self.build_with(Generation::default())
+    }
+
+    /// Builds the scene; a `[machine]` section is first expanded into its primitives (the
+    /// periodic slice with `generation.quick`), and its errors name the `machine.…` key.
+    pub fn build_with(&self, generation: Generation) -> Result<BuiltScene, SceneError> {
+        let file = self.path.display().to_string();
+        let Some(machine) = &self.file.machine else {
+            if generation.quick {
+                return Err(SceneError::Invalid {
+                    file,
+                    key: "machine".into(),
+                    message: "`--quick` runs a slice of a machine: the scene has no [machine] \
+                              section"
+                        .into(),
+                });
+            }
+            return self.build_primitives();
+        };
+        let (expanded, layout) = crate::machine::expand(&self.file, machine, generation)
+            .map_err(|e| SceneError::Invalid {
+                file,
+                key: e.key,
+                message: e.message,
+            })?;
+        let scene = Scene {
+            path: self.path.clone(),
+            file: expanded,
+        };
+        let mut built = scene.build_primitives()?;
+        built.machine = Some(layout);
+        Ok(built)
+    }
+
+    fn build_primitives(&self) -> Result<BuiltScene, SceneError> {
         let ctx = Ctx {
             file: self.path.display().to_string(),
         };
@@ -559,6 +597,7 @@ impl Scene {
             coupling,
             particles_interval_s: recording.particles_interval_s,
             scalars_interval_s: recording.scalars_interval_s,
+            machine: None,
         })
     }
 
@@ -761,17 +800,38 @@ fn factory_spec(
             ))
         }
     };
-    let target = match (fe.mass_rate_kg_per_s, fe.total_mass_kg, fe.mass_kg) {
-        (Some(rate), total, None) => FactoryTarget::MassRate {
+    if fe.keep_region.is_some() != fe.keep_mass_kg.is_some() {
+        return Err(ctx.err(
+            format!("factories[{k}]"),
+            "`keep_mass_kg` and `keep_region` go together",
+        ));
+    }
+    let target = match (
+        fe.mass_rate_kg_per_s,
+        fe.total_mass_kg,
+        fe.mass_kg,
+        fe.keep_mass_kg,
+    ) {
+        (Some(rate), total, None, None) => FactoryTarget::MassRate {
             kg_per_s: ctx.positive(key("mass_rate_kg_per_s"), rate, "kg/s")?,
             total_kg: total
                 .map(|t| ctx.positive(key("total_mass_kg"), t, "kg"))
                 .transpose()?,
         },
-        (None, None, Some(m)) => FactoryTarget::UpToMass {
+        (None, None, Some(m), None) => FactoryTarget::UpToMass {
             kg: ctx.positive(key("mass_kg"), m, "kg")?,
         },
-        (None, Some(_), None) => {
+        (None, None, None, Some(m)) => FactoryTarget::KeepMass {
+            kg: ctx.positive(key("keep_mass_kg"), m, "kg")?,
+            control: region(
+                ctx,
+                &key("keep_region"),
+                fe.keep_region
+                    .as_ref()
+                    .ok_or_else(|| ctx.err(key("keep_region"), "required with `keep_mass_kg`"))?,
+            )?,
+        },
+        (None, Some(_), None, None) => {
             return Err(ctx.err(
                 key("total_mass_kg"),
                 "only applies with `mass_rate_kg_per_s`",
@@ -780,8 +840,8 @@ fn factory_spec(
         _ => {
             return Err(ctx.err(
                 format!("factories[{k}]"),
-                "give exactly one of `mass_rate_kg_per_s` (optionally with `total_mass_kg`) \
-                 and `mass_kg`",
+                "give exactly one of `mass_rate_kg_per_s` (optionally with `total_mass_kg`), \
+                 `mass_kg` and `keep_mass_kg`",
             ))
         }
     };

@@ -53,6 +53,9 @@ pub struct SceneFile {
     /// What the recording (`hpgr run --out`) holds.
     #[serde(default)]
     pub recording: RecordingEntry,
+    /// An HPGR described by its settings; its geometry, feed, floating roll, press and
+    /// sensors are generated ([`crate::machine`]).
+    pub machine: Option<crate::machine::schema::MachineEntry>,
 }
 
 /// `[floating_roll]`: the body moved by the MBD unit along x (away from the gap) and about z
@@ -650,6 +653,10 @@ pub struct FactoryEntry {
     pub total_mass_kg: Option<f64>,
     /// Insert this mass as soon as it fits, kg (or `mass_rate_kg_per_s`).
     pub mass_kg: Option<f64>,
+    /// Keep this mass in `keep_region` (choke feeding), kg (instead of the two above).
+    pub keep_mass_kg: Option<f64>,
+    /// The region whose content `keep_mass_kg` keeps.
+    pub keep_region: Option<RegionEntry>,
     /// Initial velocity of the particles, m/s.
     #[serde(default)]
     pub velocity_m_per_s: Vec3,

@@ -1,0 +1,212 @@
+//! The steady window of a machine run and the averages over it.
+//!
+//! Detection: among the sensor blocks after the floating roll's release, the window is the
+//! longest tail `[t_k, end]` (at least [`MIN_WINDOW_BLOCKS`] blocks) in which the means of the
+//! gap, the power and the total throughput over its first and second halves differ by at most
+//! `steady_tolerance` of their mean. Without one, the last third after the release is used and
+//! the summary says it is not steady. A scene may set the window's start instead.
+
+use super::generate::MachineLayout;
+use super::sensors::SensorBlock;
+use super::summary::MachineSummary;
+
+/// Fewest blocks a detected steady window has.
+pub const MIN_WINDOW_BLOCKS: usize = 6;
+
+/// Indices in [`super::sensors::SENSOR_FIELDS`] of the quantities whose steadiness is checked:
+/// mean gap, total throughput, total power.
+const CHECKED: [(usize, &str); 3] = [(2, "gap"), (5, "throughput"), (8, "power")];
+
+/// Time-weighted mean of field `f` over `blocks`.
+fn mean(blocks: &[SensorBlock], f: usize) -> f64 {
+    let (sum, time) = blocks.iter().fold((0.0, 0.0), |(s, t), b| {
+        let span = b.end_s - b.start_s;
+        (s + b.values[f] * span, t + span)
+    });
+    if time > 0.0 {
+        sum / time
+    } else {
+        f64::NAN
+    }
+}
+
+/// The largest relative change of the checked quantities between the halves of `blocks`, with
+/// the name of the quantity.
+fn worst_change(blocks: &[SensorBlock]) -> (f64, &'static str) {
+    let (first, second) = blocks.split_at(blocks.len() / 2);
+    CHECKED
+        .iter()
+        .map(|&(f, name)| {
+            let (a, b) = (mean(first, f), mean(second, f));
+            let scale = 0.5 * (a.abs() + b.abs());
+            let change = if scale > 0.0 { (a - b).abs() / scale } else { 0.0 };
+            (if change.is_nan() { f64::INFINITY } else { change }, name)
+        })
+        .fold((0.0, "gap"), |w, c| if c.0 > w.0 { c } else { w })
+}
+
+/// The window (first block index) and how it was chosen: (index, detected, note).
+fn choose_window(blocks: &[SensorBlock], layout: &MachineLayout) -> (usize, bool, String) {
+    if let Some(start) = layout.steady_start_s {
+        let k = blocks.partition_point(|b| b.start_s < start - 1e-9);
+        return (k, false, format!("set by the scene from {start} s"));
+    }
+    let first = blocks.partition_point(|b| b.start_s < layout.release_s - 1e-9);
+    let n = blocks.len();
+    let tol = layout.steady_tolerance;
+    let mut best: Option<(f64, &'static str)> = None;
+    for k in first..n.saturating_sub(MIN_WINDOW_BLOCKS - 1) {
+        let (change, name) = worst_change(&blocks[k..]);
+        if change <= tol {
+            return (
+                k,
+                true,
+                format!("detected: gap, power and throughput within {:.1} % between its halves", 100.0 * change.max(0.0)),
+            );
+        }
+        if best.is_none_or(|b| change < b.0) {
+            best = Some((change, name));
+        }
+    }
+    let k = first + 2 * (n.saturating_sub(first)) / 3;
+    let note = match best {
+        Some((change, name)) => format!(
+            "NOT STEADY: no tail window within {:.0} %; the last third after the release, where the {name} still changes by {:.0} %",
+            100.0 * tol,
+            100.0 * change
+        ),
+        None => "NOT STEADY: the run is too short after the release; the last third after it".into(),
+    };
+    (k.min(n.saturating_sub(1)), false, note)
+}
+
+/// The summary over the steady window of `blocks`; the mass figures are filled in by the caller.
+pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSummary {
+    let mut summary = MachineSummary {
+        roll_diameter_m: layout.diameter_m,
+        roll_length_m: layout.length_m,
+        speed_m_per_s: layout.speed_m_per_s,
+        profile_bin_centres_m: (0..layout.bins)
+            .map(|k| layout.bins_start_m + (k as f64 + 0.5) * layout.bin_width_m)
+            .collect(),
+        ..MachineSummary::default()
+    };
+    if blocks.is_empty() {
+        summary.steady_note = "no sensor samples".into();
+        return summary;
+    }
+    let (k, detected, note) = choose_window(blocks, layout);
+    let window = &blocks[k.min(blocks.len() - 1)..];
+    let m = |f: usize| mean(window, f);
+    summary.steady_start_s = window[0].start_s;
+    summary.steady_end_s = window[window.len() - 1].end_s;
+    summary.steady_detected = detected;
+    summary.steady_note = note;
+    summary.gap_ds_m = m(0);
+    summary.gap_nds_m = m(1);
+    summary.gap_m = m(2);
+    summary.throughput_rolls_kg_per_s = m(3);
+    summary.throughput_bypass_kg_per_s = m(4);
+    summary.throughput_total_kg_per_s = m(5);
+    summary.power_fixed_w = m(6);
+    summary.power_floating_w = m(7);
+    summary.power_w = m(8);
+    summary.cylinder_force_n = m(9);
+    let q = summary.throughput_total_kg_per_s;
+    summary.specific_throughput_kg_per_m3 =
+        q / (layout.diameter_m * layout.length_m * layout.speed_m_per_s);
+    summary.specific_energy_j_per_kg = if q > 0.0 { summary.power_w / q } else { f64::NAN };
+    let profile = |get: fn(&SensorBlock) -> &Vec<f64>| -> Vec<f64> {
+        let time: f64 = window.iter().map(|b| b.end_s - b.start_s).sum();
+        (0..layout.bins)
+            .map(|i| {
+                window
+                    .iter()
+                    .map(|b| get(b)[i] * (b.end_s - b.start_s))
+                    .sum::<f64>()
+                    / time
+            })
+            .collect()
+    };
+    summary.force_profile_n = profile(|b| &b.force_profile_n);
+    summary.force_profile_upper_n = profile(|b| &b.force_profile_upper_n);
+    summary.flow_profile_kg_per_s = profile(|b| &b.flow_profile_kg_per_s);
+    summary
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn layout() -> MachineLayout {
+        MachineLayout {
+            diameter_m: 1.0,
+            length_m: 0.32,
+            speed_m_per_s: 0.5,
+            periodic_slice: false,
+            initial_gap_m: 0.005,
+            bins_start_m: -0.01,
+            bin_width_m: 0.01,
+            bins: 2,
+            hopper_box_m: ([0.0; 3], [1.0; 3]),
+            sample_interval_s: 0.01,
+            steady_start_s: None,
+            steady_tolerance: 0.05,
+            release_s: 0.1,
+        }
+    }
+
+    /// Blocks of 10 ms whose gap, throughput and power follow `f(t)`.
+    fn blocks(n: usize, f: impl Fn(f64) -> f64) -> Vec<SensorBlock> {
+        (0..n)
+            .map(|k| {
+                let t = 0.01 * k as f64;
+                let v = f(t);
+                let mut values = [0.0; 11];
+                for i in [2, 5, 8] {
+                    values[i] = v;
+                }
+                values[3] = 2.0 * v;
+                SensorBlock {
+                    start_s: t,
+                    end_s: t + 0.01,
+                    values,
+                    force_profile_n: vec![1.0, 3.0],
+                    force_profile_upper_n: vec![0.0, 0.0],
+                    flow_profile_kg_per_s: vec![v, v],
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_ramp_then_plateau_gives_a_window_on_the_plateau() {
+        // Rises until 0.5 s, then constant at 10.
+        let b = blocks(100, |t| if t < 0.5 { 20.0 * t } else { 10.0 });
+        let s = summarise(&b, &layout());
+        assert!(s.steady_detected, "{}", s.steady_note);
+        // The earliest tail within 5 %: it may reach a little into the ramp, not far.
+        assert!(s.steady_start_s >= 0.35 && s.steady_start_s <= 0.5, "{}", s.steady_start_s);
+        assert!((s.gap_m - 10.0).abs() < 0.5, "{}", s.gap_m);
+        assert!((s.specific_energy_j_per_kg - s.power_w / s.throughput_total_kg_per_s).abs() < 1e-12);
+        assert_eq!(s.force_profile_n, vec![1.0, 3.0]);
+    }
+
+    #[test]
+    fn a_run_still_rising_is_not_steady_and_says_so() {
+        let b = blocks(60, |t| 1.0 + 10.0 * t);
+        let s = summarise(&b, &layout());
+        assert!(!s.steady_detected);
+        assert!(s.steady_note.starts_with("NOT STEADY"), "{}", s.steady_note);
+    }
+
+    #[test]
+    fn a_window_set_by_the_scene_is_used() {
+        let mut l = layout();
+        l.steady_start_s = Some(0.3);
+        let b = blocks(50, |t| t);
+        let s = summarise(&b, &l);
+        assert!((s.steady_start_s - 0.3).abs() < 1e-12);
+        assert!((s.gap_m - 0.395).abs() < 1e-9, "{}", s.gap_m);
+    }
+}

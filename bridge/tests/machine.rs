@@ -1,0 +1,217 @@
+//! The machine section: every scene of `scenes/` with a `[machine]` builds at full length and as
+//! its periodic slice and runs a short slice with a complete, sane summary; the generated
+//! geometry follows the settings; bad settings are refused naming their key.
+
+use std::path::{Path, PathBuf};
+
+use hpgr_bridge::machine::generate::{
+    FIXED_ROLL, FLOATING_ROLL, OUTLETS_BYPASS, OUTLET_ROLLS, STOP_STIFFNESS_N_PER_M,
+};
+use hpgr_bridge::machine::{expand, Generation};
+use hpgr_bridge::run::{run, RunOptions};
+use hpgr_bridge::scene::Scene;
+
+fn scenes_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
+}
+
+/// The scenes of `scenes/` that describe a machine.
+fn machine_scenes() -> Vec<(PathBuf, Scene)> {
+    let mut out: Vec<(PathBuf, Scene)> = std::fs::read_dir(scenes_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| (p.clone(), Scene::load(&p).unwrap()))
+        .filter(|(_, s)| s.file.machine.is_some())
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+fn pilot() -> Scene {
+    Scene::load(&scenes_dir().join("pilot-base.toml")).unwrap()
+}
+
+#[test]
+fn every_machine_scene_builds_at_full_length_and_as_a_slice() {
+    let scenes = machine_scenes();
+    assert!(scenes.len() >= 15, "{} machine scenes", scenes.len());
+    for (path, scene) in &scenes {
+        for quick in [false, true] {
+            let built = scene
+                .build_with(Generation { quick })
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let layout = built.machine.expect("a machine layout");
+            assert!(built.coupling.is_some(), "{}", path.display());
+            assert_eq!(layout.periodic_slice, quick);
+        }
+    }
+}
+
+#[test]
+fn the_generated_pilot_follows_its_settings() {
+    let scene = pilot();
+    let machine = scene.file.machine.clone().unwrap();
+    let (file, layout) = expand(&scene.file, &machine, Generation::default()).unwrap();
+    let body = |name: &str| file.bodies.iter().find(|b| b.name == name).unwrap();
+    let (fixed, floating) = (body(FIXED_ROLL), body(FLOATING_ROLL));
+    // Centre distance D + g0 to the stud tips: the 5 mm initial gap.
+    let centres_m = floating.position_m[0] - fixed.position_m[0];
+    assert!((centres_m - 1.005).abs() < 1e-12, "{centres_m}");
+    // Peripheral speed U = ω D/2, surfaces moving down in the gap.
+    assert!((fixed.angular_velocity_rad_per_s[1] - 1.0).abs() < 1e-12);
+    assert!((floating.angular_velocity_rad_per_s[1] + 1.0).abs() < 1e-12);
+    let wall = |name: &str| file.walls.iter().find(|w| w.name == name).unwrap();
+    let roll = wall(FIXED_ROLL).roll.as_ref().unwrap();
+    assert_eq!(roll.radius_m, Some(0.495), "base radius under 5 mm studs");
+    let studs = roll.studs.as_ref().unwrap();
+    assert!((studs.area_fraction.unwrap() - 0.35).abs() < 1e-12);
+    // Cheek plates 11 mm beyond the roll ends.
+    let plate = wall("cheek_plate_nds").polygon.as_ref().unwrap();
+    assert!(plate.vertices_m.iter().all(|v| (v[1] - 0.171).abs() < 1e-12));
+    // The sensors 250 mm below the gap: the rolls' one as wide as the rolls, the bypass ones to
+    // 1.25 L.
+    let outlet = |name: &str| {
+        file.outlets
+            .iter()
+            .find(|o| o.name == name)
+            .unwrap()
+            .region
+            .box_
+            .clone()
+            .unwrap()
+    };
+    let rolls = outlet(OUTLET_ROLLS);
+    assert_eq!((rolls.min_m[1], rolls.max_m[1], rolls.max_m[2]), (-0.16, 0.16, -0.25));
+    let bypass = outlet(OUTLETS_BYPASS[1]);
+    assert_eq!((bypass.min_m[1], bypass.max_m[1]), (0.16, 0.2));
+    // F = SF D L on constant cylinders, the assumed 3 t roll, the 1 mm zero gap.
+    let cylinders = file.hydraulics.as_ref().unwrap().constant.as_ref().unwrap();
+    assert!((cylinders.force_n - 1.12e6).abs() < 1e-6);
+    let roll_entry = file.floating_roll.as_ref().unwrap();
+    assert_eq!(roll_entry.mass_kg, 3000.0);
+    assert!((roll_entry.zero_gap_m - 0.001).abs() < 1e-15);
+    assert!((roll_entry.bearing_spacing_m - 0.72).abs() < 1e-12);
+    // Profile bins of 5.7 mm over 1.25 L, centred.
+    assert_eq!(layout.bins, 71);
+    assert!((layout.bins_start_m + 0.5 * 71.0 * 0.0057).abs() < 1e-12);
+
+    // The periodic slice: 40 mm, skew off, force, mass and fill scaled by 40/320.
+    let (slice, slice_layout) = expand(&scene.file, &machine, Generation { quick: true }).unwrap();
+    let periodic = slice.simulation.periodic.as_ref().unwrap();
+    assert_eq!((periodic.min_m, periodic.max_m), (-0.02, 0.02));
+    let f = slice.hydraulics.as_ref().unwrap().constant.as_ref().unwrap().force_n;
+    assert!((f - 1.4e5).abs() < 1e-6, "{f}");
+    let r = slice.floating_roll.as_ref().unwrap();
+    assert!(!r.skew && (r.mass_kg - 375.0).abs() < 1e-9);
+    assert!((slice.factories[0].keep_mass_kg.unwrap() - 6.25).abs() < 1e-12);
+    assert_eq!(slice_layout.bins, 7);
+    assert!((slice_layout.bin_width_m * 7.0 - 0.04).abs() < 1e-15);
+}
+
+#[test]
+fn worn_rolls_follow_their_profile() {
+    let scene = Scene::load(&scenes_dir().join("pilot-wear-parabolic-2.5.toml")).unwrap();
+    let machine = scene.file.machine.clone().unwrap();
+    let (file, _) = expand(&scene.file, &machine, Generation::default()).unwrap();
+    let roll = file
+        .walls
+        .iter()
+        .find(|w| w.name == FLOATING_ROLL)
+        .and_then(|w| w.roll.clone())
+        .unwrap();
+    let profile = roll.profile_m.unwrap();
+    let centre = profile[profile.len() / 2];
+    assert!(centre[0].abs() < 1e-12 && (centre[1] - (0.495 - 0.0025)).abs() < 1e-12);
+    let end = profile[profile.len() - 1];
+    assert!((end[0] - 0.16).abs() < 1e-12 && (end[1] - 0.495).abs() < 1e-12);
+    // Parabolic in between: a quarter of the way from the centre, 15/16 of the depth.
+    let quarter = profile[profile.len() / 2 + (profile.len() / 2) / 2];
+    let expected = 0.495 - 0.0025 * (1.0 - (2.0 * quarter[0] / 0.32).powi(2));
+    assert!((quarter[1] - expected).abs() < 1e-12);
+}
+
+#[test]
+fn bad_machine_settings_name_their_key() {
+    let path = scenes_dir().join("pilot-base.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cases = [
+        ("diameter_mm = 1000.0", "diameter_mm = -1.0", "machine.rolls.diameter_mm"),
+        ("initial_gap_mm = 5.0", "initial_gap_mm = 0.5", "machine.rolls.initial_gap_mm"),
+        ("width_mm = 200.0", "width_mm = 2000.0", "machine.hopper.width_mm"),
+        (
+            "autogenous_area_fraction = 0.65",
+            "autogenous_area_fraction = 0.1",
+            "machine.rolls.studs.autogenous_area_fraction",
+        ),
+    ];
+    for (from, to, key) in cases {
+        let scene = Scene::parse(&text.replacen(from, to, 1), &path).unwrap();
+        let e = scene.build().unwrap_err();
+        assert_eq!(e.key(), key, "{e}");
+        assert!(e.to_string().contains("pilot-base.toml"), "{e}");
+    }
+    let unknown = Scene::parse(&text.replacen("zero_gap_mm", "zero_gap_m", 1), &path).unwrap_err();
+    assert_eq!(unknown.key(), "machine.rolls.zero_gap_m", "{unknown}");
+    let no_machine = Scene::load(&scenes_dir().join("two-spheres.toml")).unwrap();
+    let e = no_machine.build_with(Generation { quick: true }).unwrap_err();
+    assert_eq!(e.key(), "machine", "{e}");
+}
+
+/// Every machine scene as a narrow slice with a small hopper, until the floating roll has been
+/// released and the bed works on it: the summary is complete and sane.
+#[test]
+fn every_machine_scene_runs_a_short_slice_sanely() {
+    for (path, mut scene) in machine_scenes() {
+        let machine = scene.file.machine.as_mut().unwrap();
+        let share = 16.0 / machine.rolls.length_mm;
+        machine.quick.slice_width_mm = 16.0;
+        // About 0.4 kg in the slice: enough to load the rolls, few particles.
+        machine.hopper.fill_mass_kg = 0.4 / share;
+        machine.press.release_s = Some(0.25);
+        let zero_gap_m = 1e-3 * machine.rolls.zero_gap_mm;
+        let mut built = scene.build_with(Generation { quick: true }).unwrap();
+        let name = path.display().to_string();
+        let summary = run(
+            &mut built,
+            &name,
+            &RunOptions {
+                until_s: Some(0.32),
+                ..RunOptions::default()
+            },
+        );
+        assert_eq!(summary.error, None, "{name}");
+        let m = summary.machine.unwrap_or_else(|| panic!("{name}: no machine summary"));
+        assert!(m.fed_kg > 0.3, "{name}: fed {} kg", m.fed_kg);
+        assert!(
+            m.mass_balance_error().abs() < 0.01,
+            "{name}: fed {} kg, held {} kg, discharged {} kg",
+            m.fed_kg,
+            m.held_kg,
+            m.discharged_kg
+        );
+        assert!(m.power_w > 0.0, "{name}: power {} W", m.power_w);
+        // The stop is a penalty law: it gives way by F/k under the cylinders' force.
+        let give_m = 1.1 * m.cylinder_force_n / (STOP_STIFFNESS_N_PER_M * share);
+        assert!(
+            m.gap_ds_m >= zero_gap_m - give_m && m.gap_nds_m >= zero_gap_m - give_m,
+            "{name}: gaps {} / {} m",
+            m.gap_ds_m,
+            m.gap_nds_m
+        );
+        for (field, v) in [
+            ("gap", m.gap_m),
+            ("throughput", m.throughput_total_kg_per_s),
+            ("specific throughput", m.specific_throughput_kg_per_m3),
+            ("cylinder force", m.cylinder_force_n),
+        ] {
+            assert!(v.is_finite() && v >= 0.0, "{name}: {field} = {v}");
+        }
+        assert_eq!(m.force_profile_n.len(), m.profile_bin_centres_m.len());
+        assert_eq!(m.flow_profile_kg_per_s.len(), m.profile_bin_centres_m.len());
+        assert!(
+            m.force_profile_n.iter().sum::<f64>() > 0.0,
+            "{name}: no compressive force in the profile"
+        );
+    }
+}
