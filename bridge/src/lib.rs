@@ -5,6 +5,7 @@ pub mod cosim;
 pub mod hydraulics;
 pub mod machine;
 pub mod record;
+pub mod report;
 pub mod run;
 pub mod scene;
 pub mod springs;

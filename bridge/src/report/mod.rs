@@ -1,0 +1,342 @@
+//! `hpgr report F.mcap --out DIR`: the plots and the summary of a machine run, read back from
+//! its recording.
+//!
+//! The recording must hold the machine's sensors on [`SENSORS_TOPIC`] (one `double` field per
+//! value, SI units); the summary over the steady window comes from the [`MACHINE_METADATA_NAME`]
+//! metadata record (key [`SUMMARY_JSON_KEY`], the JSON of [`MachineSummary`]), which a run that
+//! failed may lack. [`write_report`] writes [`REPORT_FILES`] into the output folder.
+
+mod plot;
+
+use std::path::{Path, PathBuf};
+
+use crate::machine::MachineSummary;
+use crate::record::{self, RecordError, RecordingInfo, ScalarSeries};
+use plot::{Curve, LinePlot};
+
+/// The scalar channel of the machine's sensors (SI units).
+pub const SENSORS_TOPIC: &str = "/machine/sensors";
+/// The name of the metadata record with the machine's summary, written just before the
+/// recording is finished.
+pub const MACHINE_METADATA_NAME: &str = "machine";
+/// The key of that record holding the [`MachineSummary`] as JSON (SI units).
+pub const SUMMARY_JSON_KEY: &str = "summary_json";
+
+/// The files [`write_report`] writes, in this order: the gap (mm), the power (kW) and the
+/// throughput (t/h) against time (s), the force (kN) and the mass flow (t/h) per bin against the
+/// axial position (mm), and the Markdown summary.
+pub const REPORT_FILES: [&str; 6] = [
+    "gap.svg",
+    "power.svg",
+    "throughput.svg",
+    "force_profile.svg",
+    "flow_profile.svg",
+    "summary.md",
+];
+
+/// Seconds per hour.
+const S_PER_H: f64 = 3600.0;
+/// kg/s to t/h.
+const T_PER_H: f64 = S_PER_H / 1000.0;
+
+/// What went wrong while writing a report. Every variant names the file concerned.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The recording cannot be read (the error names it and what was being read).
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The recording has no machine sensors: it is not the recording of a machine run.
+    #[error("{path}: not a machine run (the recording has no scalar channel {SENSORS_TOPIC})")]
+    NotAMachineRun {
+        /// The recording.
+        path: PathBuf,
+    },
+    /// The machine summary in the recording's metadata is there but cannot be read.
+    #[error(
+        "{path}: the {MACHINE_METADATA_NAME:?} metadata's {SUMMARY_JSON_KEY} is not a machine \
+         summary: {reason}"
+    )]
+    BadSummary {
+        /// The recording.
+        path: PathBuf,
+        /// Why it cannot be read.
+        reason: String,
+    },
+    /// A plot cannot be drawn.
+    #[error("{path}: drawing the plot failed: {reason}")]
+    Plot {
+        /// The plot's file.
+        path: PathBuf,
+        /// The drawing library's error.
+        reason: String,
+    },
+    /// An I/O error on the output folder or one of its files.
+    #[error("{path}: {action}: {source}")]
+    Io {
+        /// The folder or file.
+        path: PathBuf,
+        /// What was being done, e.g. "creating the output folder".
+        action: &'static str,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Reads the machine run recorded in `recording` and writes its report into `out_dir` (created
+/// if needed, files of an earlier report replaced): the plots and `summary.md` of
+/// [`REPORT_FILES`]. Returns the paths written, in that order.
+///
+/// A recording without the machine summary (a run that failed) still gets its time series
+/// plotted, unshaded, empty profile plots, and a `summary.md` saying that the summary is
+/// missing. Sensor fields that are missing are left out of the plots.
+pub fn write_report(recording: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let not_a_machine_run = || ReportError::NotAMachineRun {
+        path: recording.to_path_buf(),
+    };
+    let info = record::info(recording)?;
+    if info.channel(SENSORS_TOPIC).is_none() {
+        return Err(not_a_machine_run());
+    }
+    let channels = record::read_scalar_channels(recording)?;
+    let sensors = channels.get(SENSORS_TOPIC).ok_or_else(not_a_machine_run)?;
+    let summary = machine_summary(recording, &info)?;
+
+    std::fs::create_dir_all(out_dir).map_err(|source| ReportError::Io {
+        path: out_dir.to_path_buf(),
+        action: "creating the output folder",
+        source,
+    })?;
+    let plots = plots(sensors, summary.as_ref().ok());
+    let mut written = Vec::with_capacity(REPORT_FILES.len());
+    for (name, plot) in REPORT_FILES.iter().zip(&plots) {
+        let path = out_dir.join(name);
+        let svg = plot::line_plot_svg(plot).map_err(|reason| ReportError::Plot {
+            path: path.clone(),
+            reason,
+        })?;
+        write(&path, &svg)?;
+        written.push(path);
+    }
+    let path = out_dir.join(REPORT_FILES[5]);
+    write(&path, &summary_markdown(recording, &info, &summary))?;
+    written.push(path);
+    Ok(written)
+}
+
+/// Writes `text` to `path`.
+fn write(path: &Path, text: &str) -> Result<(), ReportError> {
+    std::fs::write(path, text).map_err(|source| ReportError::Io {
+        path: path.to_path_buf(),
+        action: "writing the report file",
+        source,
+    })
+}
+
+/// The machine summary from the recording's metadata; `Err` with the reason it is missing.
+fn machine_summary(
+    recording: &Path,
+    info: &RecordingInfo,
+) -> Result<Result<MachineSummary, String>, ReportError> {
+    let Some(record) = info.metadata_record(MACHINE_METADATA_NAME) else {
+        return Ok(Err(format!(
+            "the recording has no {MACHINE_METADATA_NAME:?} metadata record (a run that failed \
+             or was stopped before its end does not write it)"
+        )));
+    };
+    let Some(json) = record.entries.get(SUMMARY_JSON_KEY) else {
+        return Ok(Err(format!(
+            "the recording's {MACHINE_METADATA_NAME:?} metadata record has no {SUMMARY_JSON_KEY}"
+        )));
+    };
+    serde_json::from_str(json)
+        .map(Ok)
+        .map_err(|e| ReportError::BadSummary {
+            path: recording.to_path_buf(),
+            reason: e.to_string(),
+        })
+}
+
+/// The curve of sensor field `field` against time (s), scaled by `factor`; `None` when the
+/// channel has no such field.
+fn time_curve(
+    sensors: &ScalarSeries,
+    field: &str,
+    factor: f64,
+    label: &str,
+    colour: usize,
+) -> Option<Curve> {
+    let values = sensors.column(field)?;
+    let points: Vec<(f64, f64)> = sensors
+        .times_ns
+        .iter()
+        .zip(&values)
+        .map(|(&t, &v)| (t as f64 * 1e-9, v * factor))
+        .collect();
+    Some(Curve {
+        label: label.to_string(),
+        points: plot::thin(&points),
+        colour,
+    })
+}
+
+/// The profile `values × factor` against the bin centres (mm).
+fn profile_curve(
+    centres_m: &[f64],
+    values: &[f64],
+    factor: f64,
+    label: &str,
+    colour: usize,
+) -> Curve {
+    Curve {
+        label: label.to_string(),
+        points: centres_m
+            .iter()
+            .zip(values)
+            .map(|(&y, &v)| (y * 1000.0, v * factor))
+            .collect(),
+        colour,
+    }
+}
+
+/// The five plots, in the order of [`REPORT_FILES`].
+fn plots(sensors: &ScalarSeries, summary: Option<&MachineSummary>) -> [LinePlot; 5] {
+    let shade = summary.map(|s| {
+        (
+            s.steady_start_s,
+            s.steady_end_s,
+            format!(
+                "steady window {:.3}–{:.3} s",
+                s.steady_start_s, s.steady_end_s
+            ),
+        )
+    });
+    let series =
+        |title: &str, y_label: &str, from_zero: bool, fields: [(&str, f64, &str); 3]| LinePlot {
+            title: title.to_string(),
+            x_label: "time (s)".to_string(),
+            y_label: y_label.to_string(),
+            curves: fields
+                .iter()
+                .enumerate()
+                .filter_map(|(i, (field, factor, label))| {
+                    time_curve(sensors, field, *factor, label, i)
+                })
+                .collect(),
+            shade: shade.clone(),
+            y_from_zero: from_zero,
+            markers: false,
+        };
+    let title_end = if summary.is_some() {
+        ", steady window"
+    } else {
+        ": no data (no machine summary in the recording)"
+    };
+    let profile = |title: &str, y_label: &str, curves: Vec<Curve>| LinePlot {
+        title: format!("{title}{title_end}"),
+        x_label: "axial position y (mm)".to_string(),
+        y_label: y_label.to_string(),
+        curves,
+        shade: None,
+        y_from_zero: true,
+        markers: true,
+    };
+    let empty = MachineSummary::default();
+    let s = summary.unwrap_or(&empty);
+    let centres = &s.profile_bin_centres_m;
+    [
+        series(
+            "Working gap",
+            "gap (mm)",
+            false,
+            [
+                ("gap_ds_m", 1000.0, "drive side (DS)"),
+                ("gap_nds_m", 1000.0, "non-drive side (NDS)"),
+                ("gap_m", 1000.0, "mean"),
+            ],
+        ),
+        series(
+            "Roll power",
+            "power (kW)",
+            true,
+            [
+                ("power_fixed_w", 1e-3, "fixed roll"),
+                ("power_floating_w", 1e-3, "floating roll"),
+                ("power_w", 1e-3, "total"),
+            ],
+        ),
+        series(
+            "Throughput",
+            "throughput (t/h)",
+            true,
+            [
+                ("throughput_rolls_kg_per_s", T_PER_H, "between the rolls"),
+                ("throughput_bypass_kg_per_s", T_PER_H, "bypass"),
+                ("throughput_total_kg_per_s", T_PER_H, "total"),
+            ],
+        ),
+        profile(
+            "Compressive force across the roll",
+            "force per bin (kN)",
+            vec![
+                profile_curve(centres, &s.force_profile_n, 1e-3, "gap to 100 mm above", 0),
+                profile_curve(
+                    centres,
+                    &s.force_profile_upper_n,
+                    1e-3,
+                    "100–200 mm above",
+                    1,
+                ),
+            ],
+        ),
+        profile(
+            "Mass flow below the gap across the roll",
+            "mass flow per bin (t/h)",
+            vec![profile_curve(
+                centres,
+                &s.flow_profile_kg_per_s,
+                T_PER_H,
+                "below the gap",
+                0,
+            )],
+        ),
+    ]
+}
+
+/// The text of `summary.md`.
+fn summary_markdown(
+    recording: &Path,
+    info: &RecordingInfo,
+    summary: &Result<MachineSummary, String>,
+) -> String {
+    let name = recording.file_name().map_or_else(
+        || recording.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let mut md = format!("# HPGR machine run: `{name}`\n\n");
+    if !info.finished {
+        if let Some(note) = &info.note {
+            md.push_str(&format!("Note: {note}.\n\n"));
+        }
+    }
+    md.push_str("## Summary over the steady window\n\n");
+    match summary {
+        Ok(s) => md.push_str(&s.table_markdown()),
+        Err(reason) => md.push_str(&format!(
+            "**The machine summary is missing**: {reason}. There is no steady window and there \
+             are no axial profiles; the time series below are plotted whole.\n"
+        )),
+    }
+    md.push_str("\n## Plots\n\n");
+    let captions = [
+        "working gap (mm) against time (s)",
+        "roll power (kW) against time (s)",
+        "throughput (t/h) against time (s)",
+        "compressive force per bin (kN) against the axial position (mm)",
+        "mass flow per bin (t/h) against the axial position (mm)",
+    ];
+    for (file, caption) in REPORT_FILES.iter().zip(captions) {
+        md.push_str(&format!("![{caption}]({file})\n\n"));
+    }
+    md
+}
