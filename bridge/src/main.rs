@@ -56,6 +56,14 @@ enum Command {
         /// The recording (MCAP).
         recording: PathBuf,
     },
+    /// Writes the plots (SVG) and the summary (Markdown) of a machine run from its recording.
+    Report {
+        /// The recording (MCAP) of a machine run.
+        recording: PathBuf,
+        /// The folder to write the report into (created if needed).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -164,6 +172,12 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Check { scene } => check_command(&scene),
         Command::Info { recording } => {
             print!("{}", hpgr_bridge::record::info(&recording)?);
+            Ok(())
+        }
+        Command::Report { recording, out } => {
+            for path in hpgr_bridge::report::write_report(&recording, &out)? {
+                println!("{}", path.display());
+            }
             Ok(())
         }
         Command::Bench { which } => match which {
