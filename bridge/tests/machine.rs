@@ -68,7 +68,10 @@ fn the_generated_pilot_follows_its_settings() {
     assert!((studs.area_fraction.unwrap() - 0.35).abs() < 1e-12);
     // Cheek plates 11 mm beyond the roll ends.
     let plate = wall("cheek_plate_nds").polygon.as_ref().unwrap();
-    assert!(plate.vertices_m.iter().all(|v| (v[1] - 0.171).abs() < 1e-12));
+    assert!(plate
+        .vertices_m
+        .iter()
+        .all(|v| (v[1] - 0.171).abs() < 1e-12));
     // The sensors 250 mm below the gap: the rolls' one as wide as the rolls, the bypass ones to
     // 1.25 L.
     let outlet = |name: &str| {
@@ -82,7 +85,10 @@ fn the_generated_pilot_follows_its_settings() {
             .unwrap()
     };
     let rolls = outlet(OUTLET_ROLLS);
-    assert_eq!((rolls.min_m[1], rolls.max_m[1], rolls.max_m[2]), (-0.16, 0.16, -0.25));
+    assert_eq!(
+        (rolls.min_m[1], rolls.max_m[1], rolls.max_m[2]),
+        (-0.16, 0.16, -0.25)
+    );
     let bypass = outlet(OUTLETS_BYPASS[1]);
     assert_eq!((bypass.min_m[1], bypass.max_m[1]), (0.16, 0.2));
     // F = SF D L on constant cylinders, the assumed 3 t roll, the 1 mm zero gap.
@@ -96,17 +102,24 @@ fn the_generated_pilot_follows_its_settings() {
     assert_eq!(layout.bins, 71);
     assert!((layout.bins_start_m + 0.5 * 71.0 * 0.0057).abs() < 1e-12);
 
-    // The periodic slice: 40 mm, skew off, force, mass and fill scaled by 40/320.
+    // The periodic slice: 24 mm, skew off, force, mass and fill scaled by 24/320.
     let (slice, slice_layout) = expand(&scene.file, &machine, Generation { quick: true }).unwrap();
     let periodic = slice.simulation.periodic.as_ref().unwrap();
-    assert_eq!((periodic.min_m, periodic.max_m), (-0.02, 0.02));
-    let f = slice.hydraulics.as_ref().unwrap().constant.as_ref().unwrap().force_n;
-    assert!((f - 1.4e5).abs() < 1e-6, "{f}");
+    assert_eq!((periodic.min_m, periodic.max_m), (-0.012, 0.012));
+    let f = slice
+        .hydraulics
+        .as_ref()
+        .unwrap()
+        .constant
+        .as_ref()
+        .unwrap()
+        .force_n;
+    assert!((f - 8.4e4).abs() < 1e-6, "{f}");
     let r = slice.floating_roll.as_ref().unwrap();
-    assert!(!r.skew && (r.mass_kg - 375.0).abs() < 1e-9);
-    assert!((slice.factories[0].keep_mass_kg.unwrap() - 6.25).abs() < 1e-12);
-    assert_eq!(slice_layout.bins, 7);
-    assert!((slice_layout.bin_width_m * 7.0 - 0.04).abs() < 1e-15);
+    assert!(!r.skew && (r.mass_kg - 225.0).abs() < 1e-9);
+    assert!((slice.factories[0].keep_mass_kg.unwrap() - 3.75).abs() < 1e-12);
+    assert_eq!(slice_layout.bins, 4);
+    assert!((slice_layout.bin_width_m * 4.0 - 0.024).abs() < 1e-15);
 }
 
 #[test]
@@ -136,9 +149,21 @@ fn bad_machine_settings_name_their_key() {
     let path = scenes_dir().join("pilot-base.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let cases = [
-        ("diameter_mm = 1000.0", "diameter_mm = -1.0", "machine.rolls.diameter_mm"),
-        ("initial_gap_mm = 5.0", "initial_gap_mm = 0.5", "machine.rolls.initial_gap_mm"),
-        ("width_mm = 200.0", "width_mm = 2000.0", "machine.hopper.width_mm"),
+        (
+            "diameter_mm = 1000.0",
+            "diameter_mm = -1.0",
+            "machine.rolls.diameter_mm",
+        ),
+        (
+            "initial_gap_mm = 5.0",
+            "initial_gap_mm = 0.5",
+            "machine.rolls.initial_gap_mm",
+        ),
+        (
+            "width_mm = 200.0",
+            "width_mm = 2000.0",
+            "machine.hopper.width_mm",
+        ),
         (
             "autogenous_area_fraction = 0.65",
             "autogenous_area_fraction = 0.1",
@@ -154,7 +179,9 @@ fn bad_machine_settings_name_their_key() {
     let unknown = Scene::parse(&text.replacen("zero_gap_mm", "zero_gap_m", 1), &path).unwrap_err();
     assert_eq!(unknown.key(), "machine.rolls.zero_gap_m", "{unknown}");
     let no_machine = Scene::load(&scenes_dir().join("two-spheres.toml")).unwrap();
-    let e = no_machine.build_with(Generation { quick: true }).unwrap_err();
+    let e = no_machine
+        .build_with(Generation { quick: true })
+        .unwrap_err();
     assert_eq!(e.key(), "machine", "{e}");
 }
 
@@ -181,7 +208,9 @@ fn every_machine_scene_runs_a_short_slice_sanely() {
             },
         );
         assert_eq!(summary.error, None, "{name}");
-        let m = summary.machine.unwrap_or_else(|| panic!("{name}: no machine summary"));
+        let m = summary
+            .machine
+            .unwrap_or_else(|| panic!("{name}: no machine summary"));
         assert!(m.fed_kg > 0.3, "{name}: fed {} kg", m.fed_kg);
         assert!(
             m.mass_balance_error().abs() < 0.01,
@@ -214,4 +243,40 @@ fn every_machine_scene_runs_a_short_slice_sanely() {
             "{name}: no compressive force in the profile"
         );
     }
+}
+
+#[test]
+fn segregated_feed_gives_each_half_of_the_hopper_its_sizes() {
+    let scene = Scene::load(&scenes_dir().join("pilot-skew-segregated.toml")).unwrap();
+    let machine = scene.file.machine.clone().unwrap();
+    let (file, _) = expand(&scene.file, &machine, Generation::default()).unwrap();
+    assert_eq!(file.factories.len(), 2);
+    for (factory, sign, largest_mm) in [
+        (&file.factories[0], -1.0, 8.0),
+        (&file.factories[1], 1.0, 6.4),
+    ] {
+        assert!((factory.keep_mass_kg.unwrap() - 25.0).abs() < 1e-12);
+        let region = factory.region.box_.as_ref().unwrap();
+        let control = factory.keep_region.as_ref().unwrap().box_.as_ref().unwrap();
+        // The factory and its control region lie on their side of y = 0.
+        for b in [region, control] {
+            let (inner, outer) = if sign < 0.0 {
+                (b.max_m[1], -b.min_m[1])
+            } else {
+                (b.min_m[1], b.max_m[1])
+            };
+            assert!(inner == 0.0 && outer > 0.1, "{b:?}");
+        }
+        let d_max = factory
+            .sizes
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|c| c.diameter_m)
+            .fold(0.0, f64::max);
+        assert!((d_max - 1e-3 * largest_mm).abs() < 1e-12);
+    }
+    // A slice feeds the drive side's sizes alone.
+    let (slice, _) = expand(&scene.file, &machine, Generation { quick: true }).unwrap();
+    assert_eq!(slice.factories.len(), 1);
 }

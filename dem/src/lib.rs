@@ -29,8 +29,8 @@ pub use factory::{
 pub use material::{Interaction, Material, MaterialTable};
 pub use neighbor::Periodic;
 pub use outlet::{OutletSpec, OutletState};
-pub use profile::ForceProfileSpec;
 pub use particles::{NewParticle, ParticleSet};
+pub use profile::ForceProfileSpec;
 pub use region::Region;
 pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};
 pub use wall::WallShape;

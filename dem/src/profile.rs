@@ -42,7 +42,9 @@ impl ForceProfileSpec {
     pub fn validate(&self, body_count: usize) -> Result<(), DemError> {
         let bad = |msg: String| Err(DemError::InvalidInput(format!("force profile: {msg}")));
         if let Some((b, _)) = self.bodies.iter().find(|(b, _)| *b >= body_count) {
-            return bad(format!("body index {b} does not exist ({body_count} bodies)"));
+            return bad(format!(
+                "body index {b} does not exist ({body_count} bodies)"
+            ));
         }
         if !(self.bin_width_m > 0.0 && self.bin_width_m.is_finite()) || self.bins == 0 {
             return bad(format!(
@@ -50,14 +52,14 @@ impl ForceProfileSpec {
                 self.bins, self.bin_width_m
             ));
         }
-        if self.band_edges_m.len() < 2 || self.band_edges_m.windows(2).any(|w| !(w[1] > w[0])) {
+        if self.band_edges_m.len() < 2 || self.band_edges_m.windows(2).any(|w| w[1] <= w[0] || w[1].is_nan()) {
             return bad(format!(
                 "band edges must be at least 2 and increasing, got {:?} m",
                 self.band_edges_m
             ));
         }
         let unit = |v: DVec3| (v.length() - 1.0).abs() < 1e-9;
-        if !(unit(self.axis) && unit(self.up)) || !self.start_m.is_finite() {
+        if !(unit(self.axis) && unit(self.up) && self.start_m.is_finite()) {
             return bad("axis and up must be unit vectors and the start finite".into());
         }
         Ok(())

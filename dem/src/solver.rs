@@ -18,11 +18,11 @@ use crate::contact::walls::particle_walls;
 use crate::contact::{rolling_tag, Features, Kinematics, RollingModel};
 use crate::factory::{FactorySpec, FactoryState};
 use crate::material::MaterialTable;
-use crate::profile::ForceProfileSpec;
 use crate::neighbor::pair_list::{CHUNK, NEW_SLOT};
 use crate::neighbor::{MultiGrid, PairList, Periodic, WallList};
 use crate::outlet::{OutletSpec, OutletState, OUTLET_INTERVAL_STEPS};
 use crate::particles::{NewParticle, ParticleSet};
+use crate::profile::ForceProfileSpec;
 use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
 use crate::wall::WallShape;
 use crate::DemError;
@@ -481,8 +481,12 @@ impl Dem {
             }
         }
         let mut impulse = vec![Wrench::default(); motions.len()];
-        let mut profile_impulse =
-            vec![0.0; self.force_profile.as_ref().map_or(0, |p| p.spec.bins * p.spec.bands())];
+        let mut profile_impulse = vec![
+            0.0;
+            self.force_profile
+                .as_ref()
+                .map_or(0, |p| p.spec.bins * p.spec.bands())
+        ];
         if !self.state.forces_computed {
             self.scratch.bodies_now = self.state.bodies.clone();
             self.rebuild();

@@ -439,12 +439,22 @@ fn force_profile_bins_each_sphere_weight_in_its_column() {
         let m = sphere_mass_kg(&ore(), *r);
         let overlap = hertz_overlap_m(e_star, *r, m * GRAVITY_M_S2);
         let y = 0.01 * (k as f64 + 0.5);
-        dem.add_particle(&sphere(*r, ORE, DVec3::new(0.0, y, r - overlap), DVec3::ZERO))
-            .unwrap();
+        dem.add_particle(&sphere(
+            *r,
+            ORE,
+            DVec3::new(0.0, y, r - overlap),
+            DVec3::ZERO,
+        ))
+        .unwrap();
     }
     // Out of the bands (its centre above them), at rest on the floor too.
-    dem.add_particle(&sphere(0.006, ORE, DVec3::new(0.0, 0.015, 0.006), DVec3::ZERO))
-        .unwrap();
+    dem.add_particle(&sphere(
+        0.006,
+        ORE,
+        DVec3::new(0.0, 0.015, 0.006),
+        DVec3::ZERO,
+    ))
+    .unwrap();
     dem.set_force_profile(Some(ForceProfileSpec {
         bodies: vec![(0, DVec3::new(0.0, 0.0, -1.0)), (1, DVec3::X)],
         axis: DVec3::Y,

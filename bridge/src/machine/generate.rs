@@ -11,13 +11,13 @@
 use std::f64::consts::PI;
 
 use super::schema::{
-    ConfinementKind, FeedControl, FlangeRoll, MachineEntry, SpinKind, WearProfileKind, WornRolls,
+    ConfinementKind, FeedControl, FeedSizeEntry, FlangeRoll, MachineEntry, SpinKind,
+    WearProfileKind, WornRolls,
 };
 use crate::scene::schema::{
     AxisEntry, BodyEntry, BoxEntry, ConstantForceEntry, FactoryEntry, FlangeEntry,
-    FloatingRollEntry, FractionsByEntry, HydraulicsEntry, OutletEntry, PeriodicEntry,
-    PolygonEntry, RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry, StudsEntry,
-    WallEntry,
+    FloatingRollEntry, FractionsByEntry, HydraulicsEntry, OutletEntry, PeriodicEntry, PolygonEntry,
+    RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry, StudsEntry, WallEntry,
 };
 
 /// Body of the fixed roll.
@@ -26,6 +26,10 @@ pub const FIXED_ROLL: &str = "fixed_roll";
 pub const FLOATING_ROLL: &str = "floating_roll";
 /// The feed factory.
 pub const FEED: &str = "feed";
+/// The drive-side half of a segregated feed.
+pub const FEED_DS: &str = "feed_ds";
+/// The non-drive-side half of a segregated feed.
+pub const FEED_NDS: &str = "feed_nds";
 /// The outlet under the rolls' width: the "rolls" throughput sensor.
 pub const OUTLET_ROLLS: &str = "sensor_rolls";
 /// The outlets beside it, to 1.25 L: with the rolls' one, the "total" sensor.
@@ -114,6 +118,28 @@ fn non_negative(key: &str, value: f64) -> Result<f64, MachineError> {
     }
 }
 
+/// The size classes of `entries` (key `key`) in metres, and the largest diameter, m.
+fn size_classes(
+    key: &str,
+    entries: &[FeedSizeEntry],
+) -> Result<(Vec<SizeClassEntry>, f64), MachineError> {
+    if entries.is_empty() {
+        return err(key, "give at least one size class");
+    }
+    let mut d_max_m: f64 = 0.0;
+    let mut classes = Vec::with_capacity(entries.len());
+    for (k, s) in entries.iter().enumerate() {
+        let d = positive(&format!("{key}[{k}].diameter_mm"), s.diameter_mm)? * 1e-3;
+        positive(&format!("{key}[{k}].fraction"), s.fraction)?;
+        d_max_m = d_max_m.max(d);
+        classes.push(SizeClassEntry {
+            diameter_m: d,
+            fraction: s.fraction,
+        });
+    }
+    Ok((classes, d_max_m))
+}
+
 /// Expands `file`'s `[machine]` into primitives: returns the scene without the machine section
 /// and with the generated bodies, walls, factory, outlets, floating roll and (unless given)
 /// hydraulics appended, and the layout. Generated names must not clash with the scene's own.
@@ -145,7 +171,7 @@ pub fn expand(
             positive("rolls.studs.height_mm", s.height_mm)?;
             positive("rolls.studs.diameter_mm", s.diameter_mm)?;
             let a = s.autogenous_area_fraction;
-            if !(a >= 1.0 - PI / 4.0 && a < 1.0) {
+            if !(1.0 - PI / 4.0..1.0).contains(&a) {
                 return err(
                     "rolls.studs.autogenous_area_fraction",
                     format!("must be in [1 − π/4, 1) = [0.215, 1), got {a}"),
@@ -157,7 +183,10 @@ pub fn expand(
     };
     let base_radius_m = radius_m - stud_height_m;
     if base_radius_m <= 0.0 {
-        return err("rolls.studs.height_mm", "the studs are taller than the roll radius");
+        return err(
+            "rolls.studs.height_mm",
+            "the studs are taller than the roll radius",
+        );
     }
     let spin = speed / radius_m;
     let x_centre = radius_m + 0.5 * gap0_m;
@@ -172,20 +201,11 @@ pub fn expand(
     let share = length_m / full_length_m;
 
     // Feed.
-    if m.feed.sizes.is_empty() {
-        return err("feed.sizes", "give at least one size class");
-    }
-    let mut d_max_m: f64 = 0.0;
-    let mut sizes = Vec::new();
-    for (k, s) in m.feed.sizes.iter().enumerate() {
-        let d = positive(&format!("feed.sizes[{k}].diameter_mm"), s.diameter_mm)? * mm;
-        positive(&format!("feed.sizes[{k}].fraction"), s.fraction)?;
-        d_max_m = d_max_m.max(d);
-        sizes.push(SizeClassEntry {
-            diameter_m: d,
-            fraction: s.fraction,
-        });
-    }
+    let (sizes, d_max_m) = size_classes("feed.sizes", &m.feed.sizes)?;
+    let d_max_m = match &m.feed.sizes_nds {
+        Some(nds) => d_max_m.max(size_classes("feed.sizes_nds", nds)?.1),
+        None => d_max_m,
+    };
     // The roll walls of a slice reach past the periodic cell by this much.
     let overhang_m = 2.0 * d_max_m;
 
@@ -204,8 +224,8 @@ pub fn expand(
         match slice_m {
             Some(w) => 0.5 * w + overhang_m,
             None => {
-                let carries_flanges = flanges
-                    && (c.flange_roll == FlangeRoll::Floating) == floating;
+                let carries_flanges =
+                    flanges && (c.flange_roll == FlangeRoll::Floating) == floating;
                 if flanges && !carries_flanges {
                     0.5 * full_length_m - clearance_m
                 } else {
@@ -357,7 +377,11 @@ pub fn expand(
     }
     let z_bottom = (radius_m * radius_m - reach * reach).sqrt() + hopper_clearance_m;
     // Length of the column along y: the slice, or between the side walls.
-    let y_extent = if slice_m.is_some() { length_m } else { 2.0 * side_y };
+    let y_extent = if slice_m.is_some() {
+        length_m
+    } else {
+        2.0 * side_y
+    };
     // Volume between the roll tips from the gap to the chute: ∫ (g0 + 2(R − √(R² − z²))) dz.
     let nip_area = {
         let n = 200;
@@ -385,15 +409,19 @@ pub fn expand(
         }),
         ..wall(name, crate::scene::FRAME_BODY)
     };
-    out.walls.push(chute_wall("hopper_fixed_side", -0.5 * width_m));
-    out.walls.push(chute_wall("hopper_floating_side", 0.5 * width_m));
+    out.walls
+        .push(chute_wall("hopper_fixed_side", -0.5 * width_m));
+    out.walls
+        .push(chute_wall("hopper_floating_side", 0.5 * width_m));
 
     // Confinement at the roll ends (none in a periodic slice).
     if slice_m.is_none() {
         let (z_low, label) = match c.kind {
             ConfinementKind::CheekPlates => (
-                -non_negative("confinement.cheek_plate_below_gap_mm", c.cheek_plate_below_gap_mm)?
-                    * mm,
+                -non_negative(
+                    "confinement.cheek_plate_below_gap_mm",
+                    c.cheek_plate_below_gap_mm,
+                )? * mm,
                 "cheek_plate",
             ),
             // Above the flanges' rims only the chute's end walls confine.
@@ -439,13 +467,6 @@ pub fn expand(
     } else {
         side_y - margin
     };
-    let feed_region = RegionEntry {
-        box_: Some(BoxEntry {
-            min_m: [-0.5 * width_m + margin, -y_feed, z_bottom + margin],
-            max_m: [0.5 * width_m - margin, y_feed, z_top - margin],
-        }),
-        cylinder: None,
-    };
     let hopper_box_m = (
         [-0.5 * width_m, -side_y, 0.0],
         [0.5 * width_m, side_y, z_top],
@@ -460,29 +481,55 @@ pub fn expand(
             None => return err("feed.rate_t_per_h", "required with control = \"rate\""),
         },
     };
-    out.factories.push(FactoryEntry {
-        name: FEED.into(),
-        material: m.feed.material.clone(),
-        region: feed_region,
-        diameter_m: None,
-        sizes: Some(sizes),
-        fractions_by: FractionsByEntry::Volume,
-        mass_rate_kg_per_s: mass_rate,
-        total_mass_kg: None,
-        mass_kg: None,
-        keep_mass_kg: keep,
-        keep_region: keep.map(|_| RegionEntry {
-            box_: Some(BoxEntry {
-                min_m: hopper_box_m.0,
-                max_m: hopper_box_m.1,
+    // One feed, or (segregated, full length only) `sizes` on the drive side and `sizes_nds` on
+    // the non-drive side, each with half the mass in its half of the hopper.
+    let parts: Vec<(&str, Vec<SizeClassEntry>, f64, f64, f64)> = match (&m.feed.sizes_nds, slice_m)
+    {
+        (Some(nds), None) => vec![
+            (FEED_DS, sizes, -1.0, 0.0, 0.5),
+            (
+                FEED_NDS,
+                size_classes("feed.sizes_nds", nds)?.0,
+                0.0,
+                1.0,
+                0.5,
+            ),
+        ],
+        _ => vec![(FEED, sizes, -1.0, 1.0, 1.0)],
+    };
+    let inlet_speed = non_negative("feed.inlet_speed_m_per_s", m.feed.inlet_speed_m_per_s)?;
+    let period_s = positive("feed.period_s", m.feed.period_s)?;
+    for (name, classes, lo, hi, part) in parts {
+        out.factories.push(FactoryEntry {
+            name: name.into(),
+            material: m.feed.material.clone(),
+            region: RegionEntry {
+                box_: Some(BoxEntry {
+                    min_m: [-0.5 * width_m + margin, lo * y_feed, z_bottom + margin],
+                    max_m: [0.5 * width_m - margin, hi * y_feed, z_top - margin],
+                }),
+                cylinder: None,
+            },
+            diameter_m: None,
+            sizes: Some(classes),
+            fractions_by: FractionsByEntry::Volume,
+            mass_rate_kg_per_s: mass_rate.map(|r| r * part),
+            total_mass_kg: None,
+            mass_kg: None,
+            keep_mass_kg: keep.map(|k| k * part),
+            keep_region: keep.map(|_| RegionEntry {
+                box_: Some(BoxEntry {
+                    min_m: [hopper_box_m.0[0], lo * side_y, hopper_box_m.0[2]],
+                    max_m: [hopper_box_m.1[0], hi * side_y, hopper_box_m.1[2]],
+                }),
+                cylinder: None,
             }),
-            cylinder: None,
-        }),
-        velocity_m_per_s: [0.0, 0.0, -non_negative("feed.inlet_speed_m_per_s", m.feed.inlet_speed_m_per_s)?],
-        period_s: positive("feed.period_s", m.feed.period_s)?,
-        start_s: 0.0,
-        seed: None,
-    });
+            velocity_m_per_s: [0.0, 0.0, -inlet_speed],
+            period_s,
+            start_s: 0.0,
+            seed: None,
+        });
+    }
 
     // The throughput sensors: outlets at the sensor depth, as wide as the rolls ("rolls") and to
     // 1.25 L ("total" with the bypass on either side); everything wider falls into the spill.
@@ -501,8 +548,18 @@ pub fn expand(
         },
     };
     let z_sensor = -depth_m;
-    let rolls_half = if slice_m.is_some() { far } else { 0.5 * full_length_m };
-    out.outlets.push(outlet(OUTLET_ROLLS, -rolls_half, rolls_half, z_sensor - band_m, z_sensor));
+    let rolls_half = if slice_m.is_some() {
+        far
+    } else {
+        0.5 * full_length_m
+    };
+    out.outlets.push(outlet(
+        OUTLET_ROLLS,
+        -rolls_half,
+        rolls_half,
+        z_sensor - band_m,
+        z_sensor,
+    ));
     if slice_m.is_none() {
         let total_half = 0.625 * full_length_m;
         out.outlets.push(outlet(
@@ -520,7 +577,13 @@ pub fn expand(
             z_sensor,
         ));
     }
-    out.outlets.push(outlet(OUTLET_SPILL, -far, far, z_sensor - far, z_sensor - band_m));
+    out.outlets.push(outlet(
+        OUTLET_SPILL,
+        -far,
+        far,
+        z_sensor - far,
+        z_sensor - band_m,
+    ));
 
     // The floating roll and its cylinders.
     let p = &m.press;
@@ -607,7 +670,10 @@ pub fn expand(
             let n = (w / bin_target_m).round().max(1.0) as usize;
             (n, w / n as f64)
         }
-        None => ((1.25 * full_length_m / bin_target_m).ceil() as usize, bin_target_m),
+        None => (
+            (1.25 * full_length_m / bin_target_m).ceil() as usize,
+            bin_target_m,
+        ),
     };
     let layout = MachineLayout {
         diameter_m,

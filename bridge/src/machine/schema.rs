@@ -255,8 +255,12 @@ impl Default for HopperEntry {
 pub struct FeedEntry {
     /// Material of the feed particles.
     pub material: String,
-    /// Size classes, fractions by volume (normalised by their sum).
+    /// Size classes, fractions by volume (normalised by their sum); with `sizes_nds`, those of
+    /// the drive-side half.
     pub sizes: Vec<FeedSizeEntry>,
+    /// Feed segregated along the axis: the size classes of the non-drive-side half (y > 0),
+    /// each half keeping half the mass (full length only; a slice feeds `sizes`).
+    pub sizes_nds: Option<Vec<FeedSizeEntry>>,
     /// `"level"` (choke feeding: the hopper's fill mass is kept) or `"rate"`.
     #[serde(default)]
     pub control: FeedControl,
@@ -378,10 +382,10 @@ pub struct QuickEntry {
 }
 
 fn default_slice_width() -> f64 {
-    40.0
+    24.0
 }
 fn default_quick_duration() -> f64 {
-    1.0
+    0.8
 }
 
 impl Default for QuickEntry {

@@ -99,8 +99,8 @@ impl MachineSensors {
         };
         let outlet = |name: &str| dem.outlets().iter().position(|o| o.name == name);
         let bodies = [body(FIXED_ROLL)?, body(FLOATING_ROLL)?];
-        let outlet_rolls =
-            outlet(OUTLET_ROLLS).ok_or_else(|| format!("the outlet `{OUTLET_ROLLS}` is missing"))?;
+        let outlet_rolls = outlet(OUTLET_ROLLS)
+            .ok_or_else(|| format!("the outlet `{OUTLET_ROLLS}` is missing"))?;
         let outlets_bypass = OUTLETS_BYPASS.iter().filter_map(|n| outlet(n)).collect();
         // The bed pushes the floating roll to +x and the fixed one to −x: the mean of both.
         dem.set_force_profile(Some(ForceProfileSpec {

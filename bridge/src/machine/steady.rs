@@ -39,8 +39,19 @@ fn worst_change(blocks: &[SensorBlock]) -> (f64, &'static str) {
         .map(|&(f, name)| {
             let (a, b) = (mean(first, f), mean(second, f));
             let scale = 0.5 * (a.abs() + b.abs());
-            let change = if scale > 0.0 { (a - b).abs() / scale } else { 0.0 };
-            (if change.is_nan() { f64::INFINITY } else { change }, name)
+            let change = if scale > 0.0 {
+                (a - b).abs() / scale
+            } else {
+                0.0
+            };
+            (
+                if change.is_nan() {
+                    f64::INFINITY
+                } else {
+                    change
+                },
+                name,
+            )
         })
         .fold((0.0, "gap"), |w, c| if c.0 > w.0 { c } else { w })
 }
@@ -61,7 +72,10 @@ fn choose_window(blocks: &[SensorBlock], layout: &MachineLayout) -> (usize, bool
             return (
                 k,
                 true,
-                format!("detected: gap, power and throughput within {:.1} % between its halves", 100.0 * change.max(0.0)),
+                format!(
+                    "detected: gap, power and throughput within {:.1} % between its halves",
+                    100.0 * change.max(0.0)
+                ),
             );
         }
         if best.is_none_or(|b| change < b.0) {
@@ -115,7 +129,11 @@ pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSumma
     let q = summary.throughput_total_kg_per_s;
     summary.specific_throughput_kg_per_m3 =
         q / (layout.diameter_m * layout.length_m * layout.speed_m_per_s);
-    summary.specific_energy_j_per_kg = if q > 0.0 { summary.power_w / q } else { f64::NAN };
+    summary.specific_energy_j_per_kg = if q > 0.0 {
+        summary.power_w / q
+    } else {
+        f64::NAN
+    };
     let profile = |get: fn(&SensorBlock) -> &Vec<f64>| -> Vec<f64> {
         let time: f64 = window.iter().map(|b| b.end_s - b.start_s).sum();
         (0..layout.bins)
@@ -186,9 +204,15 @@ mod tests {
         let s = summarise(&b, &layout());
         assert!(s.steady_detected, "{}", s.steady_note);
         // The earliest tail within 5 %: it may reach a little into the ramp, not far.
-        assert!(s.steady_start_s >= 0.35 && s.steady_start_s <= 0.5, "{}", s.steady_start_s);
+        assert!(
+            s.steady_start_s >= 0.35 && s.steady_start_s <= 0.5,
+            "{}",
+            s.steady_start_s
+        );
         assert!((s.gap_m - 10.0).abs() < 0.5, "{}", s.gap_m);
-        assert!((s.specific_energy_j_per_kg - s.power_w / s.throughput_total_kg_per_s).abs() < 1e-12);
+        assert!(
+            (s.specific_energy_j_per_kg - s.power_w / s.throughput_total_kg_per_s).abs() < 1e-12
+        );
         assert_eq!(s.force_profile_n, vec![1.0, 3.0]);
     }
 

@@ -81,18 +81,52 @@ impl MachineSummary {
     pub fn table_markdown(&self) -> String {
         let t_per_h = |kg_per_s: f64| kg_per_s * S_PER_H / 1000.0;
         let rows: [(&str, String); 12] = [
-            ("throughput between the rolls (t/h)", fmt(t_per_h(self.throughput_rolls_kg_per_s), 2)),
-            ("throughput bypass (t/h)", fmt(t_per_h(self.throughput_bypass_kg_per_s), 2)),
-            ("throughput total (t/h)", fmt(t_per_h(self.throughput_total_kg_per_s), 2)),
-            ("power, fixed roll (kW)", fmt(self.power_fixed_w / 1000.0, 2)),
-            ("power, floating roll (kW)", fmt(self.power_floating_w / 1000.0, 2)),
+            (
+                "throughput between the rolls (t/h)",
+                fmt(t_per_h(self.throughput_rolls_kg_per_s), 2),
+            ),
+            (
+                "throughput bypass (t/h)",
+                fmt(t_per_h(self.throughput_bypass_kg_per_s), 2),
+            ),
+            (
+                "throughput total (t/h)",
+                fmt(t_per_h(self.throughput_total_kg_per_s), 2),
+            ),
+            (
+                "power, fixed roll (kW)",
+                fmt(self.power_fixed_w / 1000.0, 2),
+            ),
+            (
+                "power, floating roll (kW)",
+                fmt(self.power_floating_w / 1000.0, 2),
+            ),
             ("power, total (kW)", fmt(self.power_w / 1000.0, 2)),
             ("working gap, mean (mm)", fmt(self.gap_m * 1000.0, 2)),
-            ("working gap, DS / NDS (mm)", format!("{} / {}", fmt(self.gap_ds_m * 1000.0, 2), fmt(self.gap_nds_m * 1000.0, 2))),
-            ("cylinder force (kN)", fmt(self.cylinder_force_n / 1000.0, 1)),
-            ("specific throughput (t·s/(h·m³))", fmt(self.specific_throughput_kg_per_m3 * 3.6, 1)),
-            ("specific energy (kWh/t)", fmt(self.specific_energy_j_per_kg / S_PER_H, 3)),
-            ("mass balance (fed − held − discharged) / fed", format!("{:.2e}", self.mass_balance_error())),
+            (
+                "working gap, DS / NDS (mm)",
+                format!(
+                    "{} / {}",
+                    fmt(self.gap_ds_m * 1000.0, 2),
+                    fmt(self.gap_nds_m * 1000.0, 2)
+                ),
+            ),
+            (
+                "cylinder force (kN)",
+                fmt(self.cylinder_force_n / 1000.0, 1),
+            ),
+            (
+                "specific throughput (t·s/(h·m³))",
+                fmt(self.specific_throughput_kg_per_m3 * 3.6, 1),
+            ),
+            (
+                "specific energy (kWh/t)",
+                fmt(self.specific_energy_j_per_kg / S_PER_H, 3),
+            ),
+            (
+                "mass balance (fed − held − discharged) / fed",
+                format!("{:.2e}", self.mass_balance_error()),
+            ),
         ];
         let mut out = format!(
             "steady window {:.3}–{:.3} s ({}); D = {} mm, L = {} mm, U = {} m/s\n\n| quantity | value |\n|---|---|\n",

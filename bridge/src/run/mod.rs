@@ -468,7 +468,10 @@ fn run_coupled(
             return failed(RunError::MbdStart(format!("{mbd}: {e}{hint}")));
         }
     };
-    let mut sensors = match machine.map(|layout| MachineSensors::new(layout, dem)).transpose() {
+    let mut sensors = match machine
+        .map(|layout| MachineSensors::new(layout, dem))
+        .transpose()
+    {
         Ok(s) => s,
         Err(e) => return failed(RunError::Machine(e)),
     };

@@ -21,12 +21,10 @@ use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
 use crate::record::{
     LogLevel, RecordError, RecordSummary, Recorder, RunMetadata, ScalarChannel, Transform,
 };
+use crate::report::{MACHINE_METADATA_NAME, SENSORS_TOPIC, SUMMARY_JSON_KEY};
 
 use super::scene_view::scene_update;
 use super::RunError;
-
-/// Name of the metadata record that holds a machine run's summary.
-pub const MACHINE_METADATA_NAME: &str = "machine";
 
 /// Root frame of `/tf`.
 pub const WORLD_FRAME: &str = "world";
@@ -317,7 +315,7 @@ impl RunRecording {
         };
         let r = &mut self.recorder;
         self.machine = Some(MachineChannels {
-            sensors: r.add_scalar_channel("/machine/sensors", &SENSOR_FIELDS)?,
+            sensors: r.add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)?,
             force_profile: r.add_scalar_channel("/machine/force_profile", &names("n"))?,
             force_profile_upper: r
                 .add_scalar_channel("/machine/force_profile_upper", &names("n"))?,
@@ -346,8 +344,9 @@ impl RunRecording {
     /// `hpgr report`; call it just before [`RunRecording::finish`].
     pub fn add_machine_summary(&mut self, summary: &MachineSummary) -> Result<(), RunError> {
         let json = serde_json::to_string(summary).unwrap_or_default();
-        let entries = std::collections::BTreeMap::from([("summary_json".to_string(), json)]);
-        self.recorder.add_metadata(MACHINE_METADATA_NAME, &entries)?;
+        let entries = std::collections::BTreeMap::from([(SUMMARY_JSON_KEY.to_string(), json)]);
+        self.recorder
+            .add_metadata(MACHINE_METADATA_NAME, &entries)?;
         Ok(())
     }
 

@@ -160,11 +160,13 @@ impl Scene {
             }
             return self.build_primitives();
         };
-        let (expanded, layout) = crate::machine::expand(&self.file, machine, generation)
-            .map_err(|e| SceneError::Invalid {
-                file,
-                key: e.key,
-                message: e.message,
+        let (expanded, layout) =
+            crate::machine::expand(&self.file, machine, generation).map_err(|e| {
+                SceneError::Invalid {
+                    file,
+                    key: e.key,
+                    message: e.message,
+                }
             })?;
         let scene = Scene {
             path: self.path.clone(),
