@@ -312,8 +312,10 @@ fn record_bits(r: &StepRecord) -> Vec<u64> {
             moment_z_n_m,
             torque_spin_n_m,
             wrenches,
+            force_profile_n,
         } = load;
         v.extend([*force_x_n, *moment_z_n_m, *torque_spin_n_m]);
+        v.extend(force_profile_n);
         for w in wrenches {
             let Wrench {
                 force_n,
