@@ -52,7 +52,12 @@ impl ForceProfileSpec {
                 self.bins, self.bin_width_m
             ));
         }
-        if self.band_edges_m.len() < 2 || self.band_edges_m.windows(2).any(|w| w[1] <= w[0] || w[1].is_nan()) {
+        if self.band_edges_m.len() < 2
+            || self
+                .band_edges_m
+                .windows(2)
+                .any(|w| w[1] <= w[0] || w[1].is_nan())
+        {
             return bad(format!(
                 "band edges must be at least 2 and increasing, got {:?} m",
                 self.band_edges_m

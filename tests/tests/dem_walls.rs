@@ -447,11 +447,12 @@ fn force_profile_bins_each_sphere_weight_in_its_column() {
         ))
         .unwrap();
     }
-    // Out of the bands (its centre above them), at rest on the floor too.
+    // In column 1 beside sphere 1 (binning ignores x) but out of the bands (its centre above
+    // them), at rest on the floor too.
     dem.add_particle(&sphere(
         0.006,
         ORE,
-        DVec3::new(0.0, 0.015, 0.006),
+        DVec3::new(0.02, 0.015, 0.006),
         DVec3::ZERO,
     ))
     .unwrap();

@@ -1,9 +1,10 @@
 //! The steady window of a machine run and the averages over it.
 //!
 //! Detection: among the sensor blocks after the floating roll's release, the window is the
-//! longest tail `[t_k, end]` (at least [`MIN_WINDOW_BLOCKS`] blocks) in which the means of the
-//! gap, the power and the total throughput over its first and second halves differ by at most
-//! `steady_tolerance` of their mean. Without one, the last third after the release is used and
+//! longest tail `[t_k, end]` (at least [`MIN_WINDOW_BLOCKS`] blocks and
+//! [`MIN_WINDOW_FRACTION`] of the time after the release, so that a short tail of a slow drift
+//! does not pass) in which the means of the gap, the power and the total throughput over its
+//! first and second halves differ by at most `steady_tolerance` of their mean. Without one, the last third after the release is used and
 //! the summary says it is not steady. A scene may set the window's start instead.
 
 use super::generate::MachineLayout;
@@ -12,6 +13,9 @@ use super::summary::MachineSummary;
 
 /// Fewest blocks a detected steady window has.
 pub const MIN_WINDOW_BLOCKS: usize = 6;
+
+/// Smallest share of the blocks after the release that a detected steady window covers.
+pub const MIN_WINDOW_FRACTION: f64 = 0.25;
 
 /// Indices in [`super::sensors::SENSOR_FIELDS`] of the quantities whose steadiness is checked:
 /// mean gap, total throughput, total power.
@@ -66,7 +70,9 @@ fn choose_window(blocks: &[SensorBlock], layout: &MachineLayout) -> (usize, bool
     let n = blocks.len();
     let tol = layout.steady_tolerance;
     let mut best: Option<(f64, &'static str)> = None;
-    for k in first..n.saturating_sub(MIN_WINDOW_BLOCKS - 1) {
+    let shortest = MIN_WINDOW_BLOCKS
+        .max((MIN_WINDOW_FRACTION * n.saturating_sub(first) as f64).ceil() as usize);
+    for k in first..(n + 1).saturating_sub(shortest) {
         let (change, name) = worst_change(&blocks[k..]);
         if change <= tol {
             return (
