@@ -185,64 +185,83 @@ fn bad_machine_settings_name_their_key() {
     assert_eq!(e.key(), "machine", "{e}");
 }
 
-/// Every machine scene as a narrow slice with a small hopper, until the floating roll has been
-/// released and the bed works on it: the summary is complete and sane.
+/// Every machine scene as a narrow slice with a small hopper, until 0.05 s after the floating
+/// roll's release (when the feed has fallen into the nip): the summary is complete and sane. Two
+/// scenes at a time, each on one thread (a few hundred particles gain nothing from more).
 #[test]
 fn every_machine_scene_runs_a_short_slice_sanely() {
-    for (path, mut scene) in machine_scenes() {
-        let machine = scene.file.machine.as_mut().unwrap();
-        let share = 16.0 / machine.rolls.length_mm;
-        machine.quick.slice_width_mm = 16.0;
-        // About 0.4 kg in the slice: enough to load the rolls, few particles.
-        machine.hopper.fill_mass_kg = 0.4 / share;
-        machine.press.release_s = Some(0.25);
-        let zero_gap_m = 1e-3 * machine.rolls.zero_gap_mm;
-        let mut built = scene.build_with(Generation { quick: true }).unwrap();
-        let name = path.display().to_string();
-        let summary = run(
-            &mut built,
-            &name,
-            &RunOptions {
-                until_s: Some(0.32),
-                ..RunOptions::default()
-            },
-        );
-        assert_eq!(summary.error, None, "{name}");
-        let m = summary
-            .machine
-            .unwrap_or_else(|| panic!("{name}: no machine summary"));
-        assert!(m.fed_kg > 0.3, "{name}: fed {} kg", m.fed_kg);
-        assert!(
-            m.mass_balance_error().abs() < 0.01,
-            "{name}: fed {} kg, held {} kg, discharged {} kg",
-            m.fed_kg,
-            m.held_kg,
-            m.discharged_kg
-        );
-        assert!(m.power_w > 0.0, "{name}: power {} W", m.power_w);
-        // The stop is a penalty law: it gives way by F/k under the cylinders' force.
-        let give_m = 1.1 * m.cylinder_force_n / (STOP_STIFFNESS_N_PER_M * share);
-        assert!(
-            m.gap_ds_m >= zero_gap_m - give_m && m.gap_nds_m >= zero_gap_m - give_m,
-            "{name}: gaps {} / {} m",
-            m.gap_ds_m,
-            m.gap_nds_m
-        );
-        for (field, v) in [
-            ("gap", m.gap_m),
-            ("throughput", m.throughput_total_kg_per_s),
-            ("specific throughput", m.specific_throughput_kg_per_m3),
-            ("cylinder force", m.cylinder_force_n),
-        ] {
-            assert!(v.is_finite() && v >= 0.0, "{name}: {field} = {v}");
+    let scenes = machine_scenes();
+    let (first, second) = scenes.split_at(scenes.len() / 2);
+    std::thread::scope(|s| {
+        for half in [first, second] {
+            s.spawn(move || {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .build()
+                    .unwrap()
+                    .install(|| {
+                        half.iter()
+                            .for_each(|(p, sc)| check_short_slice(p, sc.clone()))
+                    })
+            });
         }
-        assert_eq!(m.force_profile_n.len(), m.profile_bin_centres_m.len());
-        assert_eq!(m.flow_profile_kg_per_s.len(), m.profile_bin_centres_m.len());
-        assert!(
-            m.force_profile_n.iter().sum::<f64>() > 0.0,
-            "{name}: no compressive force in the profile"
-        );
+    });
+}
+
+/// One scene of [`every_machine_scene_runs_a_short_slice_sanely`].
+fn check_short_slice(path: &Path, mut scene: Scene) {
+    let machine = scene.file.machine.as_mut().unwrap();
+    let share = 16.0 / machine.rolls.length_mm;
+    machine.quick.slice_width_mm = 16.0;
+    // About 0.3 kg in the slice: enough to load the rolls, few particles.
+    machine.hopper.fill_mass_kg = 0.3 / share;
+    let zero_gap_m = 1e-3 * machine.rolls.zero_gap_mm;
+    let mut built = scene.build_with(Generation { quick: true }).unwrap();
+    let until_s = built.machine.as_ref().unwrap().release_s + 0.05;
+    let name = path.display().to_string();
+    let summary = run(
+        &mut built,
+        &name,
+        &RunOptions {
+            until_s: Some(until_s),
+            ..RunOptions::default()
+        },
+    );
+    assert_eq!(summary.error, None, "{name}");
+    let m = summary
+        .machine
+        .unwrap_or_else(|| panic!("{name}: no machine summary"));
+    assert!(m.fed_kg > 0.25, "{name}: fed {} kg", m.fed_kg);
+    assert!(
+        m.mass_balance_error().abs() < 0.01,
+        "{name}: fed {} kg, held {} kg, discharged {} kg",
+        m.fed_kg,
+        m.held_kg,
+        m.discharged_kg
+    );
+    assert!(m.power_w > 0.0, "{name}: power {} W", m.power_w);
+    // The stop is a penalty law: it gives way by F/k under the cylinders' force.
+    let give_m = 1.1 * m.cylinder_force_n / (STOP_STIFFNESS_N_PER_M * share);
+    assert!(
+        m.gap_ds_m >= zero_gap_m - give_m && m.gap_nds_m >= zero_gap_m - give_m,
+        "{name}: gaps {} / {} m",
+        m.gap_ds_m,
+        m.gap_nds_m
+    );
+    for (field, v) in [
+        ("gap", m.gap_m),
+        ("throughput", m.throughput_total_kg_per_s),
+        ("specific throughput", m.specific_throughput_kg_per_m3),
+        ("cylinder force", m.cylinder_force_n),
+    ] {
+        assert!(v.is_finite() && v >= 0.0, "{name}: {field} = {v}");
     }
+    assert_eq!(m.force_profile_n.len(), m.profile_bin_centres_m.len());
+    assert_eq!(m.flow_profile_kg_per_s.len(), m.profile_bin_centres_m.len());
+    assert!(
+        m.force_profile_n.iter().sum::<f64>() > 0.0,
+        "{name}: no compressive force in the profile"
+    );
 }
 
 #[test]

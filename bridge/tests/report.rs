@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use hpgr_bridge::machine::MachineSummary;
+use hpgr_bridge::machine::{MachineSummary, SENSOR_FIELDS};
 use hpgr_bridge::record::{Recorder, RunMetadata};
 use hpgr_bridge::report::{
     write_report, ReportError, MACHINE_METADATA_NAME, REPORT_FILES, SENSORS_TOPIC, SUMMARY_JSON_KEY,
@@ -20,21 +20,6 @@ fn test_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
-
-/// Every sensor field of a machine run.
-const FIELDS: [&str; 11] = [
-    "gap_ds_m",
-    "gap_nds_m",
-    "gap_m",
-    "throughput_rolls_kg_per_s",
-    "throughput_bypass_kg_per_s",
-    "throughput_total_kg_per_s",
-    "power_fixed_w",
-    "power_floating_w",
-    "power_w",
-    "cylinder_force_n",
-    "hopper_mass_kg",
-];
 
 /// Samples over 0–1 s (every 0.2 ms): more than a plot draws, so the series are thinned.
 const SAMPLES: u64 = 5001;
@@ -153,7 +138,7 @@ fn report_of_a_machine_run() {
     let dir = test_dir("full");
     let recording = dir.join("machine-run.mcap");
     let json = serde_json::to_string(&summary()).unwrap();
-    record(&recording, SENSORS_TOPIC, &FIELDS, Some(json));
+    record(&recording, SENSORS_TOPIC, &SENSOR_FIELDS, Some(json));
     let out = dir.join("report");
     let written = write_report(&recording, &out).unwrap();
     let expected: Vec<PathBuf> = REPORT_FILES.iter().map(|f| out.join(f)).collect();
@@ -302,7 +287,7 @@ fn a_failed_run_without_summary_still_gets_its_plots() {
     let dir = test_dir("no-summary");
     let recording = dir.join("failed-run.mcap");
     // The floating roll's power is missing too: its curve is left out.
-    let fields: Vec<&str> = FIELDS
+    let fields: Vec<&str> = SENSOR_FIELDS
         .iter()
         .copied()
         .filter(|f| *f != "power_floating_w")
@@ -346,7 +331,7 @@ fn a_damaged_summary_is_an_error() {
     record(
         &recording,
         SENSORS_TOPIC,
-        &FIELDS,
+        &SENSOR_FIELDS,
         Some("{\"steady_start_s\": 0.4".into()),
     );
     let err = write_report(&recording, &dir.join("report")).unwrap_err();
@@ -359,7 +344,7 @@ fn the_command_line_prints_the_files() {
     let dir = test_dir("cli");
     let recording = dir.join("run.mcap");
     let json = serde_json::to_string(&summary()).unwrap();
-    record(&recording, SENSORS_TOPIC, &FIELDS, Some(json));
+    record(&recording, SENSORS_TOPIC, &SENSOR_FIELDS, Some(json));
     let out = dir.join("report");
     let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
         .arg("report")
