@@ -272,12 +272,7 @@ impl FactorySpec {
         }
         let t_k = self.scheduled_time_s(k);
         state.insertions_done = k + 1;
-        let owed_kg = match self.target {
-            FactoryTarget::KeepMass { kg, .. } => {
-                state.inserted_kg + (kg - state.control_mass_kg).max(0.0)
-            }
-            _ => self.owed_kg(t_k),
-        };
+        let owed_kg = self.owed_kg(t_k, state);
         let probs = self.sizes.number_probabilities();
         let mass_of = |class: usize| {
             let d = self.sizes.classes[class].diameter_m;
@@ -351,16 +346,17 @@ impl FactorySpec {
         }
     }
 
-    /// Mass owed by an insertion at the scheduled time `t_s`, kg.
-    fn owed_kg(&self, t_s: f64) -> f64 {
+    /// Mass owed (inserted so far included) by an insertion at the scheduled time `t_s`, kg.
+    fn owed_kg(&self, t_s: f64, state: &FactoryState) -> f64 {
         match self.target {
             FactoryTarget::MassRate { kg_per_s, total_kg } => {
                 let m = kg_per_s * (t_s - self.start_s + self.period_s);
                 total_kg.map_or(m, |t| m.min(t))
             }
             FactoryTarget::UpToMass { kg } => kg,
-            // Set by the content of the control region at the insertion (see `insertions`).
-            FactoryTarget::KeepMass { .. } => 0.0,
+            FactoryTarget::KeepMass { kg, .. } => {
+                state.inserted_kg + (kg - state.control_mass_kg).max(0.0)
+            }
         }
     }
 }
