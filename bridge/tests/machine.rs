@@ -4,12 +4,15 @@
 
 use std::path::{Path, PathBuf};
 
+use glam::DVec3;
 use hpgr_bridge::machine::generate::{
-    FIXED_ROLL, FLOATING_ROLL, OUTLETS_BYPASS, OUTLET_ROLLS, STOP_STIFFNESS_N_PER_M,
+    CHEEK_PLATE_BODIES, FIXED_ROLL, FLOATING_ROLL, OUTLETS_BYPASS, OUTLET_ROLLS,
+    STOP_STIFFNESS_N_PER_M,
 };
 use hpgr_bridge::machine::{expand, Generation};
 use hpgr_bridge::run::{run, RunOptions};
 use hpgr_bridge::scene::Scene;
+use hpgr_dem::Wrench;
 
 fn scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
@@ -298,4 +301,92 @@ fn segregated_feed_gives_each_half_of_the_hopper_its_sizes() {
     // A slice feeds the drive side's sizes alone.
     let (slice, _) = expand(&scene.file, &machine, Generation { quick: true }).unwrap();
     assert_eq!(slice.factories.len(), 1);
+}
+
+/// The spring-loaded cheek plates hang from hinges at their settings and open away from the roll
+/// ends; in a narrow full-length machine with a weak preload the feed pushes them open, within
+/// their stops, and the run stays sane.
+#[test]
+fn spring_loaded_cheek_plates_open_away_from_the_roll_ends() {
+    let mut scene = Scene::load(&scenes_dir().join("pilot-cheek-plates-spring.toml")).unwrap();
+    let built = scene.build_with(Generation::default()).unwrap();
+    let hinges = &built.coupling.as_ref().unwrap().hinges;
+    assert_eq!(hinges.len(), 2);
+    let max_angle_rad = (0.020f64 / 0.450).atan();
+    for (hinge, (name, side)) in hinges
+        .iter()
+        .zip(CHEEK_PLATE_BODIES.iter().zip([-1.0, 1.0]))
+    {
+        assert_eq!(built.dem.body_names()[hinge.body], *name);
+        // The hinge 450 mm above the gap, on the plate's plane 2 mm beyond the roll end.
+        let pivot = built.dem.bodies()[hinge.body].position_m;
+        assert!(
+            (pivot - DVec3::new(0.0, side * 0.162, 0.45)).length() < 1e-12,
+            "{pivot}"
+        );
+        // A push away from the rolls at the gap's level opens the plate: torque = force × 0.45 m.
+        let foot = DVec3::new(0.0, pivot.y, 0.0);
+        let push = Wrench {
+            torque_nm: (foot - pivot).cross(DVec3::new(0.0, side * 1000.0, 0.0)),
+            ..Wrench::default()
+        };
+        assert!((hinge.bed_torque_n_m(&push) - 450.0).abs() < 1e-9);
+        assert!((hinge.inertia_kg_m2 - 100.0 * 0.45 * 0.45 / 3.0).abs() < 1e-12);
+        assert_eq!(hinge.spring.preload_n_m, 50e3);
+        assert_eq!(hinge.min_angle_rad, 0.0);
+        assert!((hinge.max_angle_rad - max_angle_rad).abs() < 1e-12);
+    }
+
+    // 40 mm of roll, 1 kg of feed (its chute is 399 mm high: the hinges go lower) and a preload
+    // the feed's column overcomes.
+    let machine = scene.file.machine.as_mut().unwrap();
+    machine.rolls.length_mm = 40.0;
+    machine.hopper.fill_mass_kg = 1.0;
+    let spring = machine.confinement.cheek_plate_spring.as_mut().unwrap();
+    spring.preload_torque_n_m = 0.5;
+    spring.hinge_above_gap_mm = 350.0;
+    let max_angle_rad = (0.020f64 / 0.350).atan();
+    let mut built = scene.build_with(Generation::default()).unwrap();
+    let plates: Vec<usize> = built
+        .coupling
+        .as_ref()
+        .unwrap()
+        .hinges
+        .iter()
+        .map(|h| h.body)
+        .collect();
+    let closed: Vec<_> = plates.iter().map(|&b| built.dem.bodies()[b]).collect();
+    let until_s = built.machine.as_ref().unwrap().release_s + 0.02;
+    let summary = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| {
+            run(
+                &mut built,
+                "spring plates",
+                &RunOptions {
+                    until_s: Some(until_s),
+                    ..RunOptions::default()
+                },
+            )
+        });
+    assert_eq!(summary.error, None);
+    let m = summary.machine.unwrap();
+    assert!(m.mass_balance_error().abs() < 0.01, "{m:?}");
+    for ((&b, start), side) in plates.iter().zip(&closed).zip([-1.0, 1.0]) {
+        let now = built.dem.bodies()[b];
+        let angle = now.orientation.angle_between(start.orientation);
+        assert!(
+            angle > 1e-4 && angle <= max_angle_rad * (1.0 + 1e-9),
+            "plate {b} turned by {angle} rad"
+        );
+        // Its foot moved away from the roll end.
+        let foot = start.to_local(DVec3::new(0.0, start.position_m.y, 0.0));
+        let moved_m = side * (now.to_world(foot).y - start.to_world(foot).y);
+        assert!(
+            moved_m > 0.0,
+            "plate {b}: the foot moved {moved_m} m outwards"
+        );
+    }
 }

@@ -65,6 +65,7 @@ fn coupled_bed(tiles: usize, mbd: MbdChoice) -> Result<BuiltScene> {
                 release_s: 0.0,
             },
             mbd,
+            hinges: Vec::new(),
         }),
         particles_interval_s: 0.0,
         scalars_interval_s: 0.0,

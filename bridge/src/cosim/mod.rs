@@ -4,17 +4,20 @@
 //!
 //! - [`bed`]: the [`Bed`] vocabulary and the analytic [`SpringBed`];
 //! - [`dem_bed`]: the DEM as a bed ([`DemBed`]);
+//! - [`hinge`]: bodies of the bed hinged against a preloaded spring (spring-loaded cheek plates);
 //! - [`press`]: the two cylinders and the skew controller;
 //! - [`master`]: [`CoSimulation`], the coupling step with its orderings, extrapolation and
 //!   step-size control with rollback.
 
 pub mod bed;
 pub mod dem_bed;
+pub mod hinge;
 pub mod master;
 pub mod press;
 
 pub use bed::{Bed, BedLoad, BedState, RollMotion, SpringBed};
 pub use dem_bed::DemBed;
+pub use hinge::{Hinge, HingeState};
 pub use master::{
     CoSimulation, CoSimulationState, CouplingSettings, CouplingStats, Extrapolation, Ordering,
     StepControl, StepRecord, WallTime,

@@ -16,14 +16,17 @@ use super::schema::{
 };
 use crate::scene::schema::{
     AxisEntry, BodyEntry, BoxEntry, ConstantForceEntry, FactoryEntry, FlangeEntry,
-    FloatingRollEntry, FractionsByEntry, HydraulicsEntry, OutletEntry, PeriodicEntry, PolygonEntry,
-    RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry, StudsEntry, WallEntry,
+    FloatingRollEntry, FractionsByEntry, HingeEntry, HydraulicsEntry, OutletEntry, PeriodicEntry,
+    PolygonEntry, RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry, StudsEntry,
+    WallEntry,
 };
 
 /// Body of the fixed roll.
 pub const FIXED_ROLL: &str = "fixed_roll";
 /// Body of the floating roll.
 pub const FLOATING_ROLL: &str = "floating_roll";
+/// Bodies of the spring-loaded cheek plates (DS, NDS).
+pub const CHEEK_PLATE_BODIES: [&str; 2] = ["cheek_plate_ds", "cheek_plate_nds"];
 /// The feed factory.
 pub const FEED: &str = "feed";
 /// The drive-side half of a segregated feed.
@@ -428,17 +431,99 @@ pub fn expand(
             ConfinementKind::Flanges => (0.5 * z_bottom, "hopper_end"),
         };
         let x_half = x_centre + radius_m;
-        for (side, y) in [("ds", -side_y), ("nds", side_y)] {
-            out.walls.push(WallEntry {
+        // A side wall over z_lo..z_hi at y, in the frame of `body` whose origin is `origin`.
+        let side_wall = |name: String, body: &str, origin: [f64; 3], y: f64, z_lo: f64, z_hi| {
+            let v = |x: f64, z: f64| [x - origin[0], y - origin[1], z - origin[2]];
+            WallEntry {
                 polygon: Some(PolygonEntry {
                     vertices_m: vec![
-                        [-x_half, y, z_low],
-                        [x_half, y, z_low],
-                        [x_half, y, z_top],
-                        [-x_half, y, z_top],
+                        v(-x_half, z_lo),
+                        v(x_half, z_lo),
+                        v(x_half, z_hi),
+                        v(-x_half, z_hi),
                     ],
                 }),
-                ..wall(&format!("{label}_{side}"), crate::scene::FRAME_BODY)
+                ..wall(&name, body)
+            }
+        };
+        let spring = match (&c.cheek_plate_spring, c.kind) {
+            (Some(_), ConfinementKind::Flanges) => {
+                return err(
+                    "confinement.cheek_plate_spring",
+                    "spring-loaded cheek plates need kind = \"cheek_plates\"",
+                )
+            }
+            (s, _) => s.as_ref(),
+        };
+        for ((side, y), body) in [("ds", -side_y), ("nds", side_y)]
+            .into_iter()
+            .zip(CHEEK_PLATE_BODIES)
+        {
+            let Some(sp) = spring else {
+                out.walls.push(side_wall(
+                    format!("{label}_{side}"),
+                    crate::scene::FRAME_BODY,
+                    [0.0; 3],
+                    y,
+                    z_low,
+                    z_top,
+                ));
+                continue;
+            };
+            let key = |field: &str| format!("confinement.cheek_plate_spring.{field}");
+            let z_hinge = positive(&key("hinge_above_gap_mm"), sp.hinge_above_gap_mm)? * mm;
+            if z_hinge >= z_top {
+                return err(
+                    &key("hinge_above_gap_mm"),
+                    format!(
+                        "the hinge must be below the chute's top, {:.0} mm above the gap",
+                        z_top / mm
+                    ),
+                );
+            }
+            let plate_height_m = z_hinge - z_low;
+            let max_opening_m = positive(&key("max_opening_mm"), sp.max_opening_mm)? * mm;
+            let origin = [0.0, y, z_hinge];
+            out.bodies.push(BodyEntry {
+                name: body.into(),
+                position_m: origin,
+                rotation_vector_rad: None,
+                axis: None,
+                angle_deg: None,
+                velocity_m_per_s: [0.0; 3],
+                angular_velocity_rad_per_s: [0.0; 3],
+            });
+            out.walls
+                .push(side_wall(body.into(), body, origin, y, z_low, z_hinge));
+            out.walls.push(side_wall(
+                format!("hopper_end_{side}"),
+                crate::scene::FRAME_BODY,
+                [0.0; 3],
+                y,
+                z_hinge,
+                z_top,
+            ));
+            let plate_mass_kg = positive(&key("plate_mass_kg"), sp.plate_mass_kg)?;
+            out.hinges.push(HingeEntry {
+                body: body.into(),
+                // Opening (positive) swings the plate's foot away from the roll end: −y on the
+                // DS, +y on the NDS.
+                axis: [y.signum(), 0.0, 0.0],
+                inertia_kg_m2: plate_mass_kg * plate_height_m * plate_height_m / 3.0,
+                preload_torque_n_m: non_negative(
+                    &key("preload_torque_n_m"),
+                    sp.preload_torque_n_m,
+                )?,
+                stiffness_n_m_per_rad: non_negative(
+                    &key("stiffness_n_m_per_rad"),
+                    sp.stiffness_n_m_per_rad,
+                )?,
+                damping_n_m_s_per_rad: non_negative(
+                    &key("damping_n_m_s_per_rad"),
+                    sp.damping_n_m_s_per_rad,
+                )?,
+                min_angle_deg: 0.0,
+                max_angle_deg: (max_opening_m / z_hinge).atan().to_degrees(),
             });
         }
         if flanges {

@@ -164,6 +164,48 @@ pub struct ConfinementEntry {
     /// The roll that carries the flanges: `"fixed"` or `"floating"`.
     #[serde(default)]
     pub flange_roll: FlangeRoll,
+    /// Spring-loaded cheek plates: each plate hangs from a hinge and is pressed onto its stop at
+    /// the bypass clearance; none: fixed plates.
+    pub cheek_plate_spring: Option<CheekPlateSpringEntry>,
+}
+
+/// `[machine.confinement.cheek_plate_spring]`: each cheek plate hangs from a hinge along x at its
+/// top edge and is held on its stop (at the bypass clearance) by a preloaded torsional spring;
+/// the particles open it (PHYSICS.md §5). Above the hinge a fixed end wall closes the chute.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheekPlateSpringEntry {
+    /// Height of the hinge above the gap, mm (the plate's top edge).
+    #[serde(default = "default_hinge_above_gap")]
+    pub hinge_above_gap_mm: f64,
+    /// Torque pressing each plate onto its stop, N·m.
+    #[serde(default = "default_plate_preload")]
+    pub preload_torque_n_m: f64,
+    /// Stiffness of the spring, N·m/rad (0: the torque stays at the preload as the plate opens).
+    #[serde(default)]
+    pub stiffness_n_m_per_rad: f64,
+    /// Damping of the spring, N·m·s/rad.
+    #[serde(default)]
+    pub damping_n_m_s_per_rad: f64,
+    /// Mass of each plate, kg (a uniform plate: inertia m h²/3 about the hinge, h its height).
+    #[serde(default = "default_plate_mass")]
+    pub plate_mass_kg: f64,
+    /// Largest opening of a plate at the gap's level, mm (its outer stop).
+    #[serde(default = "default_max_opening")]
+    pub max_opening_mm: f64,
+}
+
+fn default_hinge_above_gap() -> f64 {
+    450.0
+}
+fn default_plate_preload() -> f64 {
+    50e3
+}
+fn default_plate_mass() -> f64 {
+    100.0
+}
+fn default_max_opening() -> f64 {
+    20.0
 }
 
 fn default_clearance() -> f64 {
@@ -181,6 +223,7 @@ impl Default for ConfinementEntry {
             cheek_plate_below_gap_mm: 0.0,
             flange_height_mm: default_flange_height(),
             flange_roll: FlangeRoll::default(),
+            cheek_plate_spring: None,
         }
     }
 }

@@ -476,7 +476,9 @@ fn run_coupled(
         Err(e) => return failed(RunError::Machine(e)),
     };
     let mut blocks: Vec<SensorBlock> = Vec::new();
-    let bed = match DemBed::new(dem, coupled.floating_body, body_velocities.to_vec()) {
+    let bed = match DemBed::new(dem, coupled.floating_body, body_velocities.to_vec())
+        .and_then(|bed| bed.with_hinges(coupled.hinges))
+    {
         Ok(b) => b,
         Err(e) => return failed(e.into()),
     };

@@ -100,7 +100,7 @@ impl Ctx {
         }
     }
 
-    fn finite(&self, key: impl Into<String>, v: Vec3) -> Result<DVec3, SceneError> {
+    pub(super) fn finite(&self, key: impl Into<String>, v: Vec3) -> Result<DVec3, SceneError> {
         let d = DVec3::from_array(v);
         if d.is_finite() {
             Ok(d)

@@ -11,10 +11,15 @@ use hpgr_mbd::process::{default_server_path, ProcessOptions, ProcessUnit};
 use hpgr_mbd::{CoSimulationUnit, MbdError, ModelKind};
 
 use super::build::Ctx;
-use super::schema::{ExtrapolationEntry, HydraulicsEntry, OrderingEntry, SceneFile, SpinEntry};
+use super::schema::{
+    ExtrapolationEntry, HingeEntry, HydraulicsEntry, OrderingEntry, SceneFile, SpinEntry,
+};
 use super::SceneError;
-use crate::cosim::{CouplingSettings, Extrapolation, Ordering, Press, SkewController, StepControl};
+use crate::cosim::{
+    CouplingSettings, Extrapolation, Hinge, Ordering, Press, SkewController, StepControl,
+};
 use crate::hydraulics::{Accumulator, Cylinder, Damping};
+use crate::springs::TorsionalSpring;
 
 /// Pascal per bar.
 const PA_PER_BAR: f64 = 1e5;
@@ -87,6 +92,8 @@ pub struct CoupledScene {
     pub settings: CouplingSettings,
     /// The MBD unit.
     pub mbd: MbdChoice,
+    /// The hinged bodies (`[[hinges]]`).
+    pub hinges: Vec<Hinge>,
 }
 
 /// Resolves the coupled sections of `f`, or `None` for a pure-DEM scene. `bodies` are the DEM's
@@ -102,6 +109,12 @@ pub(super) fn resolve(
             return Err(ctx.err(
                 "hydraulics",
                 "hydraulics without a [floating_roll] to push: add one or remove them",
+            ));
+        }
+        if !f.hinges.is_empty() {
+            return Err(ctx.err(
+                "hinges",
+                "hinged bodies turn in a coupled run: add a [floating_roll] or remove them",
             ));
         }
         return Ok(None);
@@ -293,11 +306,18 @@ pub(super) fn resolve(
         Some(m) => MbdChoice::parse(m, f.mbd.process_model.as_deref())
             .map_err(|e| ctx.err("mbd.model", e))?,
     };
+    let hinges = f
+        .hinges
+        .iter()
+        .enumerate()
+        .map(|(k, h)| hinge(ctx, k, h, bodies, floating_body))
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Some(CoupledScene {
         floating_body,
         parameters,
         press,
         settings,
+        hinges,
         mbd,
     }))
 }
@@ -365,4 +385,80 @@ fn cylinders(ctx: &Ctx, h: &HydraulicsEntry) -> Result<(Cylinder, Cylinder), Sce
             "give exactly one of [hydraulics.constant] and [hydraulics.accumulator]",
         )),
     }
+}
+
+/// Resolves `hinges[k]`: its body (not the frame, not the floating roll, prescribed at rest), a
+/// unit axis, and the spring and stops.
+fn hinge(
+    ctx: &Ctx,
+    k: usize,
+    h: &HingeEntry,
+    bodies: &[BodySpec],
+    floating_body: usize,
+) -> Result<Hinge, SceneError> {
+    let key = |field: &str| format!("hinges[{k}].{field}");
+    let body = bodies
+        .iter()
+        .position(|b| b.name == h.body)
+        .filter(|&b| b > 0 && b != floating_body)
+        .ok_or_else(|| {
+            ctx.err(
+                key("body"),
+                format!(
+                    "no body `{}` in [[bodies]] other than the floating roll to hinge",
+                    h.body
+                ),
+            )
+        })?;
+    let state = bodies[body].state;
+    if state.velocity_m_s != DVec3::ZERO || state.spin_rad_s != DVec3::ZERO {
+        return Err(ctx.err(
+            key("body"),
+            format!(
+                "body `{}` is hinged: its velocity_m_per_s and angular_velocity_rad_per_s must \
+                 be zero (the hinge moves it)",
+                h.body
+            ),
+        ));
+    }
+    let axis = ctx.finite(key("axis"), h.axis)?;
+    if axis.length() == 0.0 {
+        return Err(ctx.err(key("axis"), "the hinge axis must not be zero"));
+    }
+    ctx.positive(key("inertia_kg_m2"), h.inertia_kg_m2, "kg·m²")?;
+    let spring = TorsionalSpring::new(
+        h.stiffness_n_m_per_rad,
+        h.damping_n_m_s_per_rad,
+        h.preload_torque_n_m,
+        0.0,
+    )
+    .map_err(|e| {
+        let field = match e.field {
+            "preload_n_m" => "preload_torque_n_m",
+            f => f,
+        };
+        ctx.err(key(field), format!("{} {}", e.value, e.reason))
+    })?;
+    if !(h.min_angle_deg.is_finite()
+        && h.max_angle_deg.is_finite()
+        && h.min_angle_deg <= 0.0
+        && h.max_angle_deg >= 0.0)
+    {
+        return Err(ctx.err(
+            key("max_angle_deg"),
+            format!(
+                "the stops must be finite and enclose the starting angle 0: min_angle_deg {} \
+                 <= 0 <= max_angle_deg {}",
+                h.min_angle_deg, h.max_angle_deg
+            ),
+        ));
+    }
+    Ok(Hinge {
+        body,
+        axis: axis.normalize(),
+        inertia_kg_m2: h.inertia_kg_m2,
+        spring,
+        min_angle_rad: h.min_angle_deg.to_radians(),
+        max_angle_rad: h.max_angle_deg.to_radians(),
+    })
 }

@@ -44,6 +44,9 @@ pub struct SceneFile {
     pub floating_roll: Option<FloatingRollEntry>,
     /// The cylinders pushing the floating roll (required with `floating_roll`).
     pub hydraulics: Option<HydraulicsEntry>,
+    /// Bodies hinged against a preloaded torsional spring (a coupled run only).
+    #[serde(default)]
+    pub hinges: Vec<HingeEntry>,
     /// Coupling settings of a coupled run.
     #[serde(default)]
     pub coupling: CouplingEntry,
@@ -472,6 +475,34 @@ pub struct BodyEntry {
     /// Prescribed angular velocity, rad/s (world frame).
     #[serde(default)]
     pub angular_velocity_rad_per_s: Vec3,
+}
+
+/// `[[hinges]]`: a body of `[[bodies]]` turned by the particles about an axis through its origin,
+/// against a torsional spring–damper with preload `T = T_pre + k θ + c θ̇` (θ from its pose at
+/// t = 0, positive by the right-hand rule about `axis`), between two stops.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HingeEntry {
+    /// The hinged body; its prescribed velocities must be zero.
+    pub body: String,
+    /// Hinge axis through the body's origin, world frame (any length).
+    pub axis: Vec3,
+    /// Moment of inertia about the axis, kg·m².
+    pub inertia_kg_m2: f64,
+    /// Torque at θ = 0, resisting a positive θ, N·m.
+    #[serde(default)]
+    pub preload_torque_n_m: f64,
+    /// Stiffness k, N·m/rad.
+    #[serde(default)]
+    pub stiffness_n_m_per_rad: f64,
+    /// Damping c, N·m·s/rad.
+    #[serde(default)]
+    pub damping_n_m_s_per_rad: f64,
+    /// Smallest angle (the stop the preload holds the body on), degrees.
+    #[serde(default)]
+    pub min_angle_deg: f64,
+    /// Largest angle, degrees.
+    pub max_angle_deg: f64,
 }
 
 /// `[[walls]]`: a surface attached to a body. Exactly one of the shape tables is given.
