@@ -39,8 +39,13 @@
 //!
 //! # End stops
 //!
-//! The zero-gap stop `x ≥ x_min` is a **stiff penalty spring–damper** on the centre translation:
-//! `F_stop = max(0, k_stop (x_min − x) − c_stop ẋ)` while `x < x_min`, else 0 (it never pulls).
+//! The zero-gap stop keeps each roll end at `x_end ≥ x_min`: a **stiff penalty spring–damper**
+//! with half the stop law at each end, on the end's position `x_DS,NDS = x ± (L/2) ψ` (L =
+//! `roll_length_m`, the drive side at y = −L/2):
+//! `F_end = max(0, (k_stop/2)(x_min − x_end) − (c_stop/2) ẋ_end)` while `x_end < x_min`, else 0
+//! (it never pulls). `F_stop = F_DS + F_NDS`, and their moment `(L/2)(F_DS − F_NDS)` joins the
+//! skew stop's. Unskewed, this is `F_stop = max(0, k_stop (x_min − x) − c_stop ẋ)` on the centre,
+//! bit for bit; skewed, neither end passes the zero gap (a stop on the centre let one end through).
 //! Defaults k_stop = 1e10 N/m (ten times the bed stiffness ~1e9 N/m of PHYSICS.md §6) and
 //! c_stop = 1e7 N·s/m (about critical for 3 t). Under the 1.12 MN of the pilot base case the roll
 //! sits 0.11 mm below `x_min`. A penalty keeps the right-hand side continuous in the state, which
@@ -135,7 +140,8 @@ pub mod vr {
     pub const GAP_DS_M: u32 = 208;
     /// Output: gap at the non-drive-side roll end g(x=0) + x − (L/2)ψ, m.
     pub const GAP_NDS_M: u32 = 209;
-    /// Output: skew-stop moment averaged over the last step, N·m.
+    /// Output: the stops' moment about z (skew limits and zero-gap ends) averaged over the last
+    /// step, N·m.
     pub const SKEW_STOP_MOMENT_MEAN_N_M: u32 = 210;
     /// Output: spin rate about the roll axis ω, rad/s.
     pub const SPIN_RATE_RAD_PER_S: u32 = 211;
@@ -223,7 +229,7 @@ pub fn describe(model_name: &str) -> ModelDescription {
             v("gap_nds_m", vr::GAP_NDS_M, Output, "m", 0.0,
               "gap at the non-drive-side roll end: gap_at_x0 + x - (L/2) psi"),
             v("skew_stop_moment_mean_n_m", vr::SKEW_STOP_MOMENT_MEAN_N_M, Output, "N.m", 0.0,
-              "skew-stop moment about z averaged over the last step"),
+              "stops' moment about z (skew limits, zero-gap ends) averaged over the last step"),
             v("spin_rate_rad_per_s", vr::SPIN_RATE_RAD_PER_S, Output, "rad/s", 0.0,
               "spin rate about the roll axis (+y)"),
             v("spin_angle_rad", vr::SPIN_ANGLE_RAD, Output, "rad", 0.0,
@@ -323,7 +329,7 @@ impl RollState {
 pub struct StepAverages {
     /// Mean end-stop force along +x, N.
     pub stop_force_mean_n: f64,
-    /// Mean skew-stop moment about z, N·m.
+    /// Mean moment of the stops about z (skew limits and zero-gap ends), N·m.
     pub skew_stop_moment_mean_n_m: f64,
 }
 
@@ -434,29 +440,48 @@ impl RollParameters {
         }
     }
 
-    /// The end-stop reaction along +x in state `s`, N (≥ 0).
-    pub fn stop_force_n(&self, s: &RollState) -> f64 {
-        if s.x_m < self.x_min_m {
-            (self.stop_stiffness_n_per_m * (self.x_min_m - s.x_m)
-                - self.stop_damping_n_s_per_m * s.v_x_m_per_s)
-                .max(0.0)
-        } else {
-            0.0
-        }
+    /// The zero-gap stop's reactions along +x at the drive-side and non-drive-side roll ends in
+    /// state `s`, N (each ≥ 0; see "End stops").
+    pub fn end_stop_forces_n(&self, s: &RollState) -> [f64; 2] {
+        let half_l_m = 0.5 * self.roll_length_m;
+        let end = |sign: f64| {
+            let x_m = s.x_m + sign * half_l_m * s.psi_rad;
+            if x_m < self.x_min_m {
+                let v_m_per_s = s.v_x_m_per_s + sign * half_l_m * s.psi_rate_rad_per_s;
+                (0.5 * self.stop_stiffness_n_per_m * (self.x_min_m - x_m)
+                    - 0.5 * self.stop_damping_n_s_per_m * v_m_per_s)
+                    .max(0.0)
+            } else {
+                0.0
+            }
+        };
+        [end(1.0), end(-1.0)]
     }
 
-    /// The skew-stop moment about z in state `s`, N·m (opposes |ψ| beyond the limit).
+    /// The zero-gap stop's reaction along +x in state `s`, both ends together, N (≥ 0).
+    pub fn stop_force_n(&self, s: &RollState) -> f64 {
+        let [ds, nds] = self.end_stop_forces_n(s);
+        ds + nds
+    }
+
+    /// The stops' moment about z in state `s`, N·m: the skew stop's (opposing |ψ| beyond the
+    /// limit) plus the zero-gap stop's `(L/2)(F_DS − F_NDS)`; 0 when the roll does not skew.
     pub fn skew_stop_moment_n_m(&self, s: &RollState) -> f64 {
-        let over = s.psi_rad.abs() - self.skew_limit_rad;
-        if !self.skews() || over <= 0.0 {
+        if !self.skews() {
             return 0.0;
+        }
+        let [ds, nds] = self.end_stop_forces_n(s);
+        let end_stops_n_m = 0.5 * self.roll_length_m * (ds - nds);
+        let over = s.psi_rad.abs() - self.skew_limit_rad;
+        if over <= 0.0 {
+            return end_stops_n_m;
         }
         let arm2 = (0.5 * self.bearing_spacing_m).powi(2);
         let sign = s.psi_rad.signum();
         let magnitude = (self.stop_stiffness_n_per_m * arm2 * over
             + self.stop_damping_n_s_per_m * arm2 * s.psi_rate_rad_per_s * sign)
             .max(0.0);
-        -sign * magnitude
+        end_stops_n_m - sign * magnitude
     }
 
     /// The bearing friction torque on a spin at `spin_rate_rad_per_s`, N·m (opposing it).

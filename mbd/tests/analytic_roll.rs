@@ -373,6 +373,44 @@ fn skew_stop_holds_the_roll_and_gaps_follow_the_pose() {
     assert_eq!(get(&held, vr::PSI_RAD), 0.0);
 }
 
+/// Uneven cylinder forces press a skewing roll onto the zero-gap stop: each roll end rests on its
+/// half of the stop, S_DS + S_NDS = F_DS + F_NDS and (L/2)(S_DS − S_NDS) = (b/2)(F_DS − F_NDS),
+/// each end at x_min − S/(k/2): neither end passes the zero gap by more than the stop's give.
+#[test]
+fn each_roll_end_rests_on_its_half_of_the_zero_gap_stop() {
+    let (b, l, k, g0) = (0.72, 0.32, 1e10, 0.005);
+    let (f_ds, f_nds) = (0.6e6, 0.5e6);
+    let mut u = stepping::<Rk4Integrator>(&[
+        (vr::BEARING_SPACING_M, b),
+        (vr::ROLL_LENGTH_M, l),
+        (vr::STOP_STIFFNESS_N_PER_M, k),
+        (vr::GAP_AT_X0_M, g0),
+        (vr::X_MIN_M, 0.0),
+        (vr::X_INITIAL_M, 0.0005),
+    ]);
+    u.set_real(
+        &[vr::CYLINDER_FORCE_DS_N, vr::CYLINDER_FORCE_NDS_N],
+        &[f_ds, f_nds],
+    )
+    .unwrap();
+    let h = 1e-4;
+    for i in 0..4000 {
+        u.do_step(i as f64 * h, h).unwrap();
+    }
+    let difference = b / l * (f_ds - f_nds);
+    let s_ds = 0.5 * (f_ds + f_nds + difference);
+    let s_nds = 0.5 * (f_ds + f_nds - difference);
+    for (gap, reaction) in [(vr::GAP_DS_M, s_ds), (vr::GAP_NDS_M, s_nds)] {
+        let give = get(&u, vr::X_MIN_M) + g0 - get(&u, gap);
+        let want = reaction / (0.5 * k);
+        assert!(
+            ((give - want) / want).abs() < 1e-6,
+            "give {give} m vs {want} m"
+        );
+    }
+    assert!((get(&u, vr::STOP_FORCE_N) / (f_ds + f_nds) - 1.0).abs() < 1e-6);
+}
+
 /// A free spin under a bed torque above the bearing friction accelerates at (T − T_f)/I_y; below
 /// it, a roll at rest creeps no faster than ω_reg T / T_f. A driven spin keeps its rate.
 #[test]

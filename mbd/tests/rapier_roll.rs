@@ -570,8 +570,9 @@ fn integrator_clone_continues_bit_for_bit() {
     }
     assert_eq!(from_original, from_clone);
     let s = original.state();
+    // The non-drive end (x − (L/2)ψ) at the zero-gap stop, and the skew limit.
     assert!(
-        s.x_m < 0.0 && s.psi_rad > 0.002,
+        s.x_m - 0.5 * p.roll_length_m * s.psi_rad < p.x_min_m && s.psi_rad > 0.002,
         "the run reaches both stops: {s:?}"
     );
 }
