@@ -12,7 +12,7 @@ use hpgr_bridge::machine::generate::{
 use hpgr_bridge::machine::{expand, Generation};
 use hpgr_bridge::run::{run, RunOptions};
 use hpgr_bridge::scene::Scene;
-use hpgr_dem::Wrench;
+use hpgr_dem::{Region, Wrench};
 
 fn scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
@@ -389,4 +389,38 @@ fn spring_loaded_cheek_plates_open_away_from_the_roll_ends() {
             "plate {b}: the foot moved {moved_m} m outwards"
         );
     }
+}
+
+/// The equivalent overburden: the column's top 100 mm (and the head room above it) pull down by
+/// p / (ρ_bulk · depth) more, across the chute.
+#[test]
+fn the_overburden_weighs_on_the_top_layer_of_the_column() {
+    let scene = Scene::load(&scenes_dir().join("industrial-overburden.toml")).unwrap();
+    let built = scene.build_with(Generation::default()).unwrap();
+    let zone = built
+        .dem
+        .region_acceleration()
+        .expect("a region acceleration");
+    let want = DVec3::new(0.0, 0.0, -2920.0 / (1800.0 * 0.1));
+    assert!(
+        (zone.acceleration_m_s2 - want).length() < 1e-9,
+        "{}",
+        zone.acceleration_m_s2
+    );
+    let Region::Box { min_m, max_m } = zone.region else {
+        panic!("a box: {:?}", zone.region)
+    };
+    // Across the 280 mm chute and between the cheek plates at ±(L/2 + 11 mm).
+    assert!((min_m.x + 0.14).abs() < 1e-12 && (max_m.x - 0.14).abs() < 1e-12);
+    assert!((max_m.y - 0.811).abs() < 1e-12 && (min_m.y + 0.811).abs() < 1e-12);
+    // The layer below the fill level plus the 0.1 m head room above it.
+    assert!((max_m.z - min_m.z - 0.2).abs() < 1e-12, "{min_m} {max_m}");
+    // Without the key, gravity alone.
+    let plain = Scene::load(&scenes_dir().join("industrial.toml")).unwrap();
+    assert!(plain
+        .build_with(Generation::default())
+        .unwrap()
+        .dem
+        .region_acceleration()
+        .is_none());
 }

@@ -149,9 +149,10 @@ pub enum FactoryTarget {
         /// Mass, kg.
         kg: f64,
     },
-    /// Keeps the mass of the particles whose centres lie in `control` at `kg` (a choke-fed
-    /// hopper): at each insertion time it inserts the shortfall. The caller (the solver) counts
-    /// the mass present before each insertion ([`FactoryState::set_control_mass_kg`]).
+    /// Keeps the mass of the particles of its material whose centres lie in `control` at `kg` (a
+    /// choke-fed hopper; other materials, such as column-pressure particles, are not counted): at
+    /// each insertion time it inserts the shortfall. The caller (the solver) counts the mass
+    /// present before each insertion ([`FactoryState::set_control_mass_kg`]).
     KeepMass {
         /// Set mass in the control region, kg.
         kg: f64,

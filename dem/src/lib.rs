@@ -16,6 +16,7 @@ pub mod outlet;
 pub mod particles;
 pub mod profile;
 pub mod region;
+pub mod region_acceleration;
 pub mod rng;
 pub mod solver;
 pub mod timestep;
@@ -32,6 +33,7 @@ pub use outlet::{OutletSpec, OutletState};
 pub use particles::{NewParticle, ParticleSet};
 pub use profile::ForceProfileSpec;
 pub use region::Region;
+pub use region_acceleration::RegionAcceleration;
 pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};
 pub use wall::WallShape;
 

@@ -23,6 +23,7 @@ use crate::neighbor::{MultiGrid, PairList, Periodic, WallList};
 use crate::outlet::{OutletSpec, OutletState, OUTLET_INTERVAL_STEPS};
 use crate::particles::{NewParticle, ParticleSet};
 use crate::profile::ForceProfileSpec;
+use crate::region_acceleration::RegionAcceleration;
 use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
 use crate::wall::WallShape;
 use crate::DemError;
@@ -163,6 +164,8 @@ pub struct Dem {
     factory_specs: Vec<FactorySpec>,
     outlet_specs: Vec<OutletSpec>,
     force_profile: Option<ForceProfile>,
+    /// An extra acceleration of the particles inside a region (none: gravity alone).
+    region_acceleration: Option<RegionAcceleration>,
 }
 
 /// A force profile's settings and, per body, its weight (zero for bodies that do not count).
@@ -252,6 +255,7 @@ impl Dem {
             factory_specs: Vec::new(),
             outlet_specs: Vec::new(),
             force_profile: None,
+            region_acceleration: None,
         })
     }
 
@@ -771,6 +775,24 @@ impl Dem {
 
 /// Factories and outlets.
 impl Dem {
+    /// Sets the extra acceleration of the particles inside a region, on top of gravity (`None`:
+    /// gravity alone), e.g. an equivalent overburden pressure on a hopper column.
+    pub fn set_region_acceleration(
+        &mut self,
+        zone: Option<RegionAcceleration>,
+    ) -> Result<(), DemError> {
+        if let Some(z) = &zone {
+            z.validate()?;
+        }
+        self.region_acceleration = zone;
+        Ok(())
+    }
+
+    /// The extra acceleration inside a region, if any (see [`Dem::set_region_acceleration`]).
+    pub fn region_acceleration(&self) -> Option<RegionAcceleration> {
+        self.region_acceleration
+    }
+
     /// Sets the force profile reported by every [`Dem::advance`] (`None`: no profile).
     pub fn set_force_profile(&mut self, spec: Option<ForceProfileSpec>) -> Result<(), DemError> {
         self.force_profile = match spec {
@@ -902,8 +924,9 @@ impl Dem {
             for f in 0..self.factory_specs.len() {
                 if let Some(control) = self.factory_specs[f].control_region() {
                     let p = &self.state.particles;
+                    let material = self.factory_specs[f].material;
                     let kg = (0..p.len())
-                        .filter(|&i| control.contains(p.position_m[i]))
+                        .filter(|&i| p.material[i] == material && control.contains(p.position_m[i]))
                         .map(|i| p.mass_kg[i])
                         .sum();
                     self.state.factories[f].set_control_mass_kg(kg);
@@ -1016,6 +1039,7 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         rolling_damping_ratio: dem.features.rolling.damping_ratio(),
         periodic: dem.config.periodic,
         gravity_m_s2: dem.config.gravity_m_s2,
+        region_acceleration: dem.region_acceleration,
     };
     // Scratch follows the lists (also after `set_state` restored older ones).
     let n_cross = s.pairs.cross_count();

@@ -489,3 +489,57 @@ fn force_profile_bins_each_sphere_weight_in_its_column() {
     };
     assert!(dem.set_force_profile(Some(bad)).is_err());
 }
+
+/// A region acceleration (the equivalent overburden of a hopper column) adds exactly the weight of
+/// the particles inside it: spheres resting on a floor, two of three in a region pulling down by
+/// 2 g more, load the floor with m g for the one outside and 3 m g for those inside.
+#[test]
+fn region_acceleration_adds_the_weight_of_the_particles_inside() {
+    use hpgr_dem::{Region, RegionAcceleration};
+    let floor = plane_wall("floor", 0, STEEL, DVec3::ZERO, DVec3::Z);
+    let mut dem = Dem::new(
+        config(DT_S, DVec3::new(0.0, 0.0, -GRAVITY_M_S2)),
+        ore_and_steel(interaction(0.2, FRICTION, 0.0)),
+        vec![fixed_body("floor")],
+        vec![floor],
+    )
+    .unwrap();
+    let radii = [0.002, 0.003, 0.004];
+    for (k, r) in radii.iter().enumerate() {
+        dem.add_particle(&sphere(
+            *r,
+            ORE,
+            DVec3::new(0.0, 0.01 * k as f64, *r),
+            DVec3::ZERO,
+        ))
+        .unwrap();
+    }
+    // Spheres 1 and 2 (y ≥ 5 mm) inside.
+    dem.set_region_acceleration(Some(RegionAcceleration {
+        region: Region::Box {
+            min_m: DVec3::new(-0.01, 0.005, -0.01),
+            max_m: DVec3::new(0.01, 0.05, 0.05),
+        },
+        acceleration_m_s2: DVec3::new(0.0, 0.0, -2.0 * GRAVITY_M_S2),
+    }))
+    .unwrap();
+    // Settle (restitution 0.2 damps the bounce of the heavier ones), then average.
+    dem.advance(20000.0 * DT_S).unwrap();
+    let report = dem.advance(2000.0 * DT_S).unwrap();
+    let weight = |r: f64, g_factor: f64| sphere_mass_kg(&ore(), r) * GRAVITY_M_S2 * g_factor;
+    let expected = weight(radii[0], 1.0) + weight(radii[1], 3.0) + weight(radii[2], 3.0);
+    let floor_n = -report.wrench[0].force_n.z;
+    assert!(
+        relative_error(floor_n, expected) < 1e-3,
+        "floor carries {floor_n} N, expected {expected} N"
+    );
+    // A non-finite acceleration is refused.
+    let bad = RegionAcceleration {
+        region: Region::Box {
+            min_m: DVec3::ZERO,
+            max_m: DVec3::ONE,
+        },
+        acceleration_m_s2: DVec3::new(f64::NAN, 0.0, 0.0),
+    };
+    assert!(dem.set_region_acceleration(Some(bad)).is_err());
+}

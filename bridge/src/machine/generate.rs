@@ -17,8 +17,8 @@ use super::schema::{
 use crate::scene::schema::{
     AxisEntry, BodyEntry, BoxEntry, ConstantForceEntry, FactoryEntry, FlangeEntry,
     FloatingRollEntry, FractionsByEntry, HingeEntry, HydraulicsEntry, OutletEntry, PeriodicEntry,
-    PolygonEntry, RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry, StudsEntry,
-    WallEntry,
+    PolygonEntry, RegionAccelerationEntry, RegionEntry, RollEntry, SceneFile, SizeClassEntry,
+    SpinEntry, StudsEntry, WallEntry,
 };
 
 /// Body of the fixed roll.
@@ -738,6 +738,38 @@ pub fn expand(
         let t = m.tilt_deg.to_radians();
         let g = 9.81;
         out.simulation.gravity_m_per_s2 = [-g * t.sin(), 0.0, -g * t.cos()];
+    }
+    // The equivalent overburden: the column's top layer weighs more.
+    if let Some(o) = &m.feed.overburden {
+        let pressure_pa = positive("feed.overburden.pressure_kpa", o.pressure_kpa)? * 1e3;
+        let depth_m = positive("feed.overburden.depth_mm", o.depth_mm)? * mm;
+        let z_fill = z_top - headroom_m;
+        // The layer may reach below the chute into the nip (a small fill), not below the gap.
+        if depth_m >= z_fill {
+            return err(
+                "feed.overburden.depth_mm",
+                format!(
+                    "the layer must lie above the gap: the fill level is {:.0} mm above it",
+                    z_fill / mm
+                ),
+            );
+        }
+        let g = out.simulation.gravity_m_per_s2;
+        let g_norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        if g_norm == 0.0 {
+            return err("feed.overburden", "an overburden needs gravity");
+        }
+        let scale = pressure_pa / (bulk * depth_m) / g_norm;
+        out.region_acceleration = Some(RegionAccelerationEntry {
+            region: RegionEntry {
+                box_: Some(BoxEntry {
+                    min_m: [hopper_box_m.0[0], hopper_box_m.0[1], z_fill - depth_m],
+                    max_m: [hopper_box_m.1[0], hopper_box_m.1[1], z_top],
+                }),
+                cylinder: None,
+            },
+            acceleration_m_per_s2: g.map(|c| c * scale),
+        });
     }
     if let Some(w) = slice_m {
         out.simulation.periodic = Some(PeriodicEntry {

@@ -315,6 +315,27 @@ pub struct FeedEntry {
     /// Time between insertions, s.
     #[serde(default = "default_feed_period")]
     pub period_s: f64,
+    /// An equivalent overburden pressure on the column (the weight of the hopper above the
+    /// simulated one); none: the column's own weight only.
+    pub overburden: Option<OverburdenEntry>,
+}
+
+/// `[machine.feed.overburden]`: the particles of the column's top `depth_mm` (below the fill
+/// level, the chute's top less its head room, and in the head room above it) weigh more, so that
+/// the layer adds `pressure_kpa` at the hopper's bulk density: an extra acceleration
+/// p / (ρ_bulk · depth) along gravity.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OverburdenEntry {
+    /// Pressure added at the bottom of the layer, kPa.
+    pub pressure_kpa: f64,
+    /// Thickness of the heavier layer, mm.
+    #[serde(default = "default_overburden_depth")]
+    pub depth_mm: f64,
+}
+
+fn default_overburden_depth() -> f64 {
+    100.0
 }
 
 fn default_inlet_speed() -> f64 {

@@ -9,8 +9,8 @@ use hpgr_dem::timestep::rayleigh_time_s;
 use hpgr_dem::wall::{stl, ConvexPolygon, Flange, Plane, Roll, StudPattern, TriangleMesh};
 use hpgr_dem::{
     BodySpec, BodyState, Dem, DemConfig, FactorySpec, FactoryTarget, FractionBasis, Interaction,
-    Material, MaterialTable, NewParticle, OutletSpec, Periodic, Region, RollingModel, SizeClass,
-    SizeDistribution, Wall, WallShape,
+    Material, MaterialTable, NewParticle, OutletSpec, Periodic, Region, RegionAcceleration,
+    RollingModel, SizeClass, SizeDistribution, Wall, WallShape,
 };
 
 use super::particle_csv;
@@ -582,6 +582,17 @@ impl Scene {
         for (k, spec) in outlets.into_iter().enumerate() {
             dem.add_outlet(spec)
                 .map_err(|e| ctx.err(format!("outlets[{k}]"), e.to_string()))?;
+        }
+        if let Some(ra) = &f.region_acceleration {
+            let zone = RegionAcceleration {
+                region: region(&ctx, "region_acceleration.region", &ra.region)?,
+                acceleration_m_s2: ctx.finite(
+                    "region_acceleration.acceleration_m_per_s2",
+                    ra.acceleration_m_per_s2,
+                )?,
+            };
+            dem.set_region_acceleration(Some(zone))
+                .map_err(|e| ctx.err("region_acceleration", e.to_string()))?;
         }
         let mut warnings = Vec::new();
         match dem.check_time_step() {

@@ -47,6 +47,8 @@ pub struct SceneFile {
     /// Bodies hinged against a preloaded torsional spring (a coupled run only).
     #[serde(default)]
     pub hinges: Vec<HingeEntry>,
+    /// An extra acceleration of the particles inside a region, on top of gravity.
+    pub region_acceleration: Option<RegionAccelerationEntry>,
     /// Coupling settings of a coupled run.
     #[serde(default)]
     pub coupling: CouplingEntry,
@@ -475,6 +477,18 @@ pub struct BodyEntry {
     /// Prescribed angular velocity, rad/s (world frame).
     #[serde(default)]
     pub angular_velocity_rad_per_s: Vec3,
+}
+
+/// `[region_acceleration]`: the particles whose centres lie in `region` accelerate by
+/// `acceleration_m_per_s2` more than gravity gives them (e.g. an equivalent overburden pressure
+/// on a hopper column).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionAccelerationEntry {
+    /// Where it acts.
+    pub region: RegionEntry,
+    /// The extra acceleration, m/s².
+    pub acceleration_m_per_s2: Vec3,
 }
 
 /// `[[hinges]]`: a body of `[[bodies]]` turned by the particles about an axis through its origin,

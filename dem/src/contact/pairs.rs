@@ -13,6 +13,7 @@ use super::law::{epsd_torque, ContactForce, ContactLanes};
 use super::{rolling_tag, Kinematics};
 use crate::material::MaterialTable;
 use crate::neighbor::Periodic;
+use crate::region_acceleration::RegionAcceleration;
 
 /// Settings of the contact loops for one force evaluation.
 #[derive(Clone, Copy)]
@@ -27,6 +28,8 @@ pub struct LoopSettings<'a> {
     pub periodic: Option<Periodic>,
     /// Gravitational acceleration, m/s².
     pub gravity_m_s2: DVec3,
+    /// An extra acceleration inside a region (none: gravity alone).
+    pub region_acceleration: Option<RegionAcceleration>,
 }
 
 /// Mutable pair data of one owner chunk.
@@ -112,7 +115,9 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let pair_base = offsets[chunk.first] as usize;
     let len = chunk.force_n.len();
     for local in 0..len {
-        chunk.force_n[local] = mass_kg[chunk.first + local] * s.gravity_m_s2;
+        let i = chunk.first + local;
+        chunk.force_n[local] = mass_kg[i]
+            * RegionAcceleration::total_at(&s.region_acceleration, s.gravity_m_s2, p[i].position_m);
         chunk.torque_nm[local] = DVec3::ZERO;
     }
     chunk.partner_force_n.fill(DVec3::ZERO);
