@@ -13,6 +13,7 @@ pub mod plane;
 pub mod polygon;
 pub mod roll;
 pub mod stl;
+mod stud;
 #[cfg(test)]
 pub(crate) mod test_support;
 

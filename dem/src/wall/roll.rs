@@ -18,6 +18,7 @@ use std::f64::consts::{PI, TAU};
 
 use glam::{DVec2, DVec3};
 
+use super::stud::closest_on_stud;
 use super::{Touches, WallTouch};
 
 /// Relative size (of the roll's radius) below which an offset has no usable direction.
@@ -345,7 +346,8 @@ struct StudLayout {
 
 impl StudLayout {
     /// The touch of one stud with a sphere, if any (the stud's top disc and side; its bottom is
-    /// buried, so a centre below it, inside the roll, is left to the base surface).
+    /// buried, so a centre below it, inside the roll, is left to the base surface). The stud
+    /// coordinates are t along the radial axis and the lateral offset (tangential, axial).
     fn stud_touch(&self, row: usize, k: usize, centre: DVec3, radius_m: f64) -> Option<WallTouch> {
         let n = self.pattern.n_around as usize;
         let r = &self.rows[row];
@@ -356,61 +358,21 @@ impl StudLayout {
         let tangent = DVec3::new(-d.y, 0.0, d.x);
         let t = centre.x * d.x + centre.z * d.y;
         let lateral = DVec2::new(centre.z * d.x - centre.x * d.y, centre.y - r.y_m);
-        let lateral_m = lateral.length();
-        let stud_radius_m = 0.5 * self.pattern.diameter_m;
-        let eps_m = DIRECTION_EPS * r.top_m;
-        // Closest point (t, lateral), its outward normal (t, lateral), and signed distance.
-        let (t_c, lateral_c, normal_t, normal_lateral, signed_m) =
-            if t >= r.top_m && lateral_m <= stud_radius_m {
-                // Over the top disc.
-                let distance_m = t - r.top_m;
-                if distance_m >= radius_m {
-                    return None;
-                }
-                (r.top_m, lateral, 1.0, DVec2::ZERO, distance_m)
-            } else if lateral_m >= stud_radius_m {
-                let dir = lateral / lateral_m;
-                if t >= r.bottom_m && t < r.top_m {
-                    // Beside the side.
-                    let distance_m = lateral_m - stud_radius_m;
-                    if distance_m >= radius_m {
-                        return None;
-                    }
-                    (t, dir * stud_radius_m, 0.0, dir, distance_m)
-                } else {
-                    // Off a rim: the top one above, the buried bottom one below.
-                    let t_c = if t >= r.top_m { r.top_m } else { r.bottom_m };
-                    let delta = DVec2::new(t - t_c, lateral_m - stud_radius_m);
-                    let distance_m = delta.length();
-                    if distance_m >= radius_m {
-                        return None;
-                    }
-                    let n = delta / distance_m;
-                    (t_c, dir * stud_radius_m, n.x, dir * n.y, distance_m)
-                }
-            } else if t >= r.bottom_m {
-                // Inside the stud: out through the nearer of the top and the side.
-                let depth_top_m = r.top_m - t;
-                let depth_side_m = stud_radius_m - lateral_m;
-                if depth_top_m <= depth_side_m {
-                    (r.top_m, lateral, 1.0, DVec2::ZERO, -depth_top_m)
-                } else {
-                    let dir = if lateral_m > eps_m {
-                        lateral / lateral_m
-                    } else {
-                        DVec2::X
-                    };
-                    (t, dir * stud_radius_m, 0.0, dir, -depth_side_m)
-                }
-            } else {
-                return None;
-            };
+        let c = closest_on_stud(
+            t,
+            lateral,
+            r.bottom_m,
+            r.top_m,
+            0.5 * self.pattern.diameter_m,
+            radius_m,
+            DIRECTION_EPS * r.top_m,
+        )?;
         let to_3d = |t: f64, lateral: DVec2| axis * t + tangent * lateral.x + DVec3::Y * lateral.y;
         Some(WallTouch {
             element: self.pattern.element(row as u32, k as u32),
-            point: to_3d(t_c, lateral_c) + DVec3::Y * r.y_m,
-            normal: to_3d(normal_t, normal_lateral),
-            overlap_m: radius_m - signed_m,
+            point: to_3d(c.t_m, c.lateral_m) + DVec3::Y * r.y_m,
+            normal: to_3d(c.normal_t, c.normal_lateral),
+            overlap_m: radius_m - c.signed_m,
         })
     }
 
