@@ -19,7 +19,7 @@ pub(crate) mod test_support;
 
 use glam::DVec3;
 
-pub use flange::Flange;
+pub use flange::{Flange, FlangeStuds, StudFacing};
 pub use mesh::TriangleMesh;
 pub use plane::Plane;
 pub use polygon::ConvexPolygon;
@@ -123,7 +123,7 @@ pub enum WallShape {
     Polygon(ConvexPolygon),
     /// Surface of revolution about the local y axis with an axial radius profile and studs.
     Roll(Roll),
-    /// Flat annulus normal to the local y axis.
+    /// Flat annulus normal to the local y axis, with optional studs on one face.
     Flange(Flange),
     /// Triangle mesh (from STL), with edge and vertex contacts and no double counting.
     Mesh(TriangleMesh),
@@ -163,7 +163,7 @@ impl WallShape {
             WallShape::Roll(s) => s
                 .envelope_radius_m()
                 .hypot(s.y_min_m().abs().max(s.y_max_m().abs())),
-            WallShape::Flange(s) => s.outer_radius_m().hypot(s.y_m()),
+            WallShape::Flange(s) => s.extent_m(),
             WallShape::Mesh(s) => {
                 let (lo, hi) = s.bounding_box();
                 lo.abs().max(hi.abs()).length()
@@ -171,9 +171,11 @@ impl WallShape {
         }
     }
 
-    /// True when `distance_bound` does not change under rotation about the local y axis (rolls
-    /// and flanges, whose studs stay inside a rotation-invariant envelope): spinning such a body
-    /// does not invalidate the candidate list.
+    /// True when `distance_bound` does not change under rotation about the local y axis: rolls
+    /// and flanges. Their studs stand at discrete azimuths, but the bound only measures the
+    /// distance to a rotation-invariant envelope that holds them (a cylinder about the roll, a
+    /// meridian rectangle swept about a flange's axis), a function of the point's radius and y
+    /// alone. Spinning such a body about its y axis does not invalidate the candidate list.
     pub fn bound_is_symmetric_about_y(&self) -> bool {
         matches!(self, WallShape::Roll(_) | WallShape::Flange(_))
     }
