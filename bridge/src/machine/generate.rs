@@ -452,6 +452,7 @@ pub fn expand(
                         y_m: y,
                         inner_radius_m: 0.0,
                         outer_radius_m: radius_m + flange_height_m,
+                        studs: None,
                     }),
                     ..wall(&format!("flange_{side}"), body)
                 });

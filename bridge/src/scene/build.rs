@@ -6,7 +6,9 @@ use std::collections::HashMap;
 use glam::{DQuat, DVec3};
 use hpgr_dem::body::rotation_from_vector;
 use hpgr_dem::timestep::rayleigh_time_s;
-use hpgr_dem::wall::{stl, ConvexPolygon, Flange, Plane, Roll, StudPattern, TriangleMesh};
+use hpgr_dem::wall::{
+    stl, ConvexPolygon, Flange, FlangeStuds, Plane, Roll, StudFacing, StudPattern, TriangleMesh,
+};
 use hpgr_dem::{
     BodySpec, BodyState, Dem, DemConfig, FactorySpec, FactoryTarget, FractionBasis, Interaction,
     Material, MaterialTable, NewParticle, OutletSpec, Periodic, Region, RollingModel, SizeClass,
@@ -15,8 +17,8 @@ use hpgr_dem::{
 
 use super::particle_csv;
 use super::schema::{
-    AxisEntry, FactoryEntry, FractionsByEntry, RegionEntry, RollEntry, RollingEntry, Vec3,
-    WallEntry,
+    AxisEntry, FacingEntry, FactoryEntry, FlangeEntry, FractionsByEntry, MeshEntry, RegionEntry,
+    RollEntry, RollingEntry, Vec3, WallEntry,
 };
 use super::{Scene, SceneError, FRAME_BODY};
 use crate::machine::Generation;
@@ -652,26 +654,97 @@ impl Scene {
             return Ok(WallShape::Roll(roll(ctx, &key, r)?));
         }
         if let Some(fl) = &w.flange {
-            return Ok(WallShape::Flange(
-                Flange::new(fl.y_m, fl.inner_radius_m, fl.outer_radius_m).map_err(shape_err)?,
-            ));
+            return Ok(WallShape::Flange(flange(ctx, &key, fl)?));
         }
         let Some(m) = &w.mesh else {
             return Err(ctx.err(format!("walls[{k}]"), "no shape given"));
         };
-        ctx.positive(format!("{key}.scale"), m.scale, "m per file unit")?;
-        let offset = ctx.finite(format!("{key}.offset_m"), m.offset_m)?;
-        let path = self.resolve(&m.file);
-        let triangles =
-            stl::read_stl(&path).map_err(|e| ctx.err(format!("{key}.file"), e.to_string()))?;
-        let triangles = triangles
-            .into_iter()
-            .map(|t| t.map(|v| v * m.scale + offset))
-            .collect();
-        let mesh = TriangleMesh::new(triangles)
-            .map_err(|e| ctx.err(format!("{key}.file"), format!("`{}`: {e}", path.display())))?;
-        Ok(WallShape::Mesh(mesh))
+        Ok(WallShape::Mesh(self.mesh(ctx, &key, m)?))
     }
+
+    /// The triangle mesh of `mesh = { … }` at `key`: from its STL file (scaled, then offset) or
+    /// its inline triangles (in m, offset).
+    fn mesh(&self, ctx: &Ctx, key: &str, m: &MeshEntry) -> Result<TriangleMesh, SceneError> {
+        let offset = ctx.finite(format!("{key}.offset_m"), m.offset_m)?;
+        match (&m.file, &m.triangles_m) {
+            (Some(file), None) => {
+                ctx.positive(format!("{key}.scale"), m.scale, "m per file unit")?;
+                let path = self.resolve(file);
+                let triangles = stl::read_stl(&path)
+                    .map_err(|e| ctx.err(format!("{key}.file"), e.to_string()))?;
+                let triangles = triangles
+                    .into_iter()
+                    .map(|t| t.map(|v| v * m.scale + offset))
+                    .collect();
+                TriangleMesh::new(triangles).map_err(|e| {
+                    ctx.err(format!("{key}.file"), format!("`{}`: {e}", path.display()))
+                })
+            }
+            (None, Some(inline)) => {
+                if m.scale != 1.0 {
+                    return Err(ctx.err(
+                        format!("{key}.scale"),
+                        "applies to a `file` only: inline `triangles_m` are in m",
+                    ));
+                }
+                let mut triangles = Vec::with_capacity(inline.len());
+                for (i, t) in inline.iter().enumerate() {
+                    let mut tri = [DVec3::ZERO; 3];
+                    for (j, v) in t.iter().enumerate() {
+                        tri[j] = ctx.finite(format!("{key}.triangles_m[{i}][{j}]"), *v)? + offset;
+                    }
+                    triangles.push(tri);
+                }
+                TriangleMesh::new(triangles)
+                    .map_err(|e| ctx.err(format!("{key}.triangles_m"), e.to_string()))
+            }
+            _ => Err(ctx.err(
+                key,
+                "give exactly one of `file` (an STL file) and `triangles_m` (inline triangles)",
+            )),
+        }
+    }
+}
+
+/// The flange of `flange = { … }` at `key`, with its studs if any.
+fn flange(ctx: &Ctx, key: &str, fl: &FlangeEntry) -> Result<Flange, SceneError> {
+    let plain = Flange::new(fl.y_m, fl.inner_radius_m, fl.outer_radius_m)
+        .map_err(|e| ctx.err(key.to_string(), e))?;
+    let Some(s) = &fl.studs else {
+        return Ok(plain);
+    };
+    let skey = format!("{key}.studs");
+    let diameter_m = ctx.positive(format!("{skey}.diameter_m"), s.diameter_m, "m")?;
+    let height_m = ctx.positive(format!("{skey}.height_m"), s.height_m, "m")?;
+    let f = s.covered_fraction;
+    if !(f > 0.0 && f <= std::f64::consts::FRAC_PI_4) {
+        return Err(ctx.err(
+            format!("{skey}.covered_fraction"),
+            format!("must be in (0, π/4], got {f}"),
+        ));
+    }
+    let band_m = s.inner_radius_m;
+    if !(band_m >= fl.inner_radius_m && band_m < fl.outer_radius_m) {
+        return Err(ctx.err(
+            format!("{skey}.inner_radius_m"),
+            format!(
+                "must lie in the flange, [{} m, {} m), got {band_m} m",
+                fl.inner_radius_m, fl.outer_radius_m
+            ),
+        ));
+    }
+    plain
+        .with_studs(FlangeStuds {
+            diameter_m,
+            height_m,
+            covered_fraction: f,
+            inner_radius_m: band_m,
+            facing: match s.facing {
+                FacingEntry::PlusY => StudFacing::PlusY,
+                FacingEntry::MinusY => StudFacing::MinusY,
+            },
+        })
+        .map_err(|e| ctx.err(skey, e))
 }
 
 /// EPSD damping ratio when `rolling = "epsd"` gives none.

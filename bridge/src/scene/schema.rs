@@ -493,7 +493,7 @@ pub struct WallEntry {
     pub roll: Option<RollEntry>,
     /// A flange: annulus normal to the local y axis.
     pub flange: Option<FlangeEntry>,
-    /// A triangle mesh from an STL file.
+    /// A triangle mesh, from an STL file or inline.
     pub mesh: Option<MeshEntry>,
 }
 
@@ -577,18 +577,51 @@ pub struct FlangeEntry {
     pub inner_radius_m: f64,
     /// Outer radius, m.
     pub outer_radius_m: f64,
+    /// Studs on one face; none: a smooth flange.
+    pub studs: Option<FlangeStudsEntry>,
 }
 
-/// `mesh = { … }`.
+/// `studs = { … }` of a flange: solid cylinders along the local y axis standing on one face,
+/// laid in rings on the band from `inner_radius_m` to the flange's outer radius.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlangeStudsEntry {
+    /// Stud diameter, m.
+    pub diameter_m: f64,
+    /// Stud height above the face, m.
+    pub height_m: f64,
+    /// Fraction of the studded band covered by stud footprints, in (0, π/4].
+    pub covered_fraction: f64,
+    /// Inner radius of the studded band, m.
+    pub inner_radius_m: f64,
+    /// The face the studs stand on and point away from: `"+y"` or `"-y"`.
+    pub facing: FacingEntry,
+}
+
+/// `facing` of flange studs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum FacingEntry {
+    /// Towards +y.
+    #[serde(rename = "+y")]
+    PlusY,
+    /// Towards −y.
+    #[serde(rename = "-y")]
+    MinusY,
+}
+
+/// `mesh = { … }`: triangles from an STL file or given inline (exactly one of `file` and
+/// `triangles_m`).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MeshEntry {
     /// STL file (binary or ASCII), relative to the scene file.
-    pub file: String,
-    /// Metres per file unit (0.001 for a file in mm).
+    pub file: Option<String>,
+    /// Inline triangles: three `[x, y, z]` vertices each, m (local frame).
+    pub triangles_m: Option<Vec<[Vec3; 3]>>,
+    /// Metres per file unit (0.001 for a file in mm); files only (inline triangles are in m).
     #[serde(default = "one")]
     pub scale: f64,
-    /// Added to every scaled vertex, m (local frame).
+    /// Added to every (scaled) vertex, of a file or inline, m (local frame).
     #[serde(default)]
     pub offset_m: Vec3,
 }

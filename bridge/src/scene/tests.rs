@@ -311,3 +311,97 @@ fn a_floating_roll_off_the_y_axis_is_refused() {
     assert_eq!(err.key(), "floating_roll.body", "{err}");
     assert!(err.to_string().contains("local y axis"), "{err}");
 }
+
+/// A mesh given inline is built from its triangles (plus the offset); `file` and `triangles_m`
+/// are exclusive and `scale` applies to files only, each error naming its key.
+#[test]
+fn inline_mesh_walls() {
+    let floor = "plane = { point_m = [0, 0, 0], normal = [0, 0, 1] }";
+    // A 2 × 2 m square at z = 0 in two triangles, lifted by 0.5 m.
+    let square = "mesh = { triangles_m = [[[-1, -1, 0], [1, -1, 0], [1, 1, 0]], \
+                  [[-1, -1, 0], [1, 1, 0], [-1, 1, 0]]], offset_m = [0, 0, 0.5] }";
+    let built = parse(&BASE.replace(floor, square))
+        .unwrap()
+        .build()
+        .unwrap();
+    let wall = &built.dem.walls()[0];
+    let hpgr_dem::WallShape::Mesh(mesh) = &wall.shape else {
+        panic!("not a mesh: {:?}", wall.shape);
+    };
+    assert_eq!(mesh.triangle_count(), 2);
+    // A sphere of 0.01 m centred 0.004 m above the lifted square, over the shared edge.
+    let mut out = hpgr_dem::wall::Touches::new();
+    wall.shape
+        .touches(glam::DVec3::new(0.3, 0.3, 0.504), 0.01, &mut out);
+    assert_eq!(out.len(), 1);
+    let t = out.as_slice()[0];
+    assert!((t.overlap_m - 0.006).abs() < 1e-12, "{t:?}");
+    assert!((t.point - glam::DVec3::new(0.3, 0.3, 0.5)).length() < 1e-12);
+    let cases = [
+        (
+            "mesh = { file = \"a.stl\", triangles_m = [[[0, 0, 0], [1, 0, 0], [0, 1, 0]]] }",
+            "walls[0].mesh",
+        ),
+        ("mesh = { offset_m = [0, 0, 1] }", "walls[0].mesh"),
+        (
+            "mesh = { triangles_m = [[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], scale = 0.001 }",
+            "walls[0].mesh.scale",
+        ),
+        (
+            "mesh = { triangles_m = [[[0, 0, 0], [1, 0, 0], [2, 0, 0]]] }",
+            "walls[0].mesh.triangles_m",
+        ),
+    ];
+    for (shape, key) in cases {
+        let e = build_err(&BASE.replace(floor, shape));
+        assert_eq!(e.key(), key, "{e}");
+    }
+}
+
+/// A flange with studs builds its rings; bad stud keys are named.
+#[test]
+fn studded_flange_walls() {
+    let floor = "plane = { point_m = [0, 0, 0], normal = [0, 0, 1] }";
+    let flange = "flange = { y_m = 0.5, inner_radius_m = 0.2, outer_radius_m = 0.6, studs = { \
+                  diameter_m = 0.02, height_m = 0.01, covered_fraction = 0.2, \
+                  inner_radius_m = 0.4, facing = \"-y\" } }";
+    let built = parse(&BASE.replace(floor, flange))
+        .unwrap()
+        .build()
+        .unwrap();
+    let hpgr_dem::WallShape::Flange(f) = &built.dem.walls()[0].shape else {
+        panic!("not a flange");
+    };
+    // The rule of `FlangeStuds` (s = 39.63 mm): five rings from 0.4198 m.
+    assert_eq!(f.stud_ring_counts(), &[67, 73, 79, 85, 92]);
+    assert_eq!(
+        f.studs().unwrap().facing,
+        hpgr_dem::wall::StudFacing::MinusY
+    );
+    let cases = [
+        (
+            "covered_fraction = 0.2",
+            "covered_fraction = 0.9",
+            "covered_fraction",
+        ),
+        ("height_m = 0.01", "height_m = 0", "height_m"),
+        (
+            "inner_radius_m = 0.4",
+            "inner_radius_m = 0.1",
+            "inner_radius_m",
+        ),
+        // A band too narrow for one ring.
+        ("inner_radius_m = 0.4", "inner_radius_m = 0.59", ""),
+    ];
+    for (from, to, field) in cases {
+        let e = build_err(&BASE.replace(floor, &flange.replace(from, to)));
+        let key = if field.is_empty() {
+            "walls[0].flange.studs".to_string()
+        } else {
+            format!("walls[0].flange.studs.{field}")
+        };
+        assert_eq!(e.key(), key, "{e}");
+    }
+    let bad_facing = flange.replace("\"-y\"", "\"up\"");
+    assert!(parse(&BASE.replace(floor, &bad_facing)).is_err());
+}
