@@ -11,13 +11,14 @@
 use std::f64::consts::PI;
 
 use super::schema::{
-    ConfinementKind, FeedControl, FeedSizeEntry, FlangeRoll, MachineEntry, SpinKind,
-    WearProfileKind, WornRolls,
+    ConfinementEntry, ConfinementKind, FeedControl, FeedSizeEntry, FlangeRoll, MachineEntry,
+    SpinKind, WearProfileKind, WornRolls,
 };
 use crate::scene::schema::{
-    AxisEntry, BodyEntry, BoxEntry, ConstantForceEntry, FactoryEntry, FlangeEntry,
-    FloatingRollEntry, FractionsByEntry, HydraulicsEntry, OutletEntry, PeriodicEntry, PolygonEntry,
-    RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry, StudsEntry, WallEntry,
+    AxisEntry, BodyEntry, BoxEntry, ConstantForceEntry, FacingEntry, FactoryEntry, FlangeEntry,
+    FlangeStudsEntry, FloatingRollEntry, FractionsByEntry, HydraulicsEntry, MeshEntry, OutletEntry,
+    PeriodicEntry, PolygonEntry, RegionEntry, RollEntry, SceneFile, SizeClassEntry, SpinEntry,
+    StudsEntry, WallEntry,
 };
 
 /// Body of the fixed roll.
@@ -118,6 +119,189 @@ fn non_negative(key: &str, value: f64) -> Result<f64, MachineError> {
     }
 }
 
+/// Grid spacing of a grooved cheek plate across the groove's band (along x), m.
+const GROOVE_FINE_DX_M: f64 = 2e-3;
+/// Grid spacing of a grooved cheek plate over the groove's height (along z), m.
+const GROOVE_FINE_DZ_M: f64 = 5e-3;
+/// Grid spacing of a grooved cheek plate away from the groove, m.
+const GROOVE_COARSE_M: f64 = 25e-3;
+
+/// A worn groove in a cheek plate (SI), from `machine.confinement.cheek_plate_groove`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CheekGroove {
+    /// Depth at the gap level z = 0 and below it, m.
+    pub depth_m: f64,
+    /// Height above the gap where the depth has fallen linearly to 0, m.
+    pub height_m: f64,
+    /// Roll radius to the stud tips R, m.
+    pub roll_radius_m: f64,
+    /// Initial gap g0 between the roll envelopes, m.
+    pub gap_m: f64,
+}
+
+impl CheekGroove {
+    /// Half-width of the groove's band at height `z_m` (m): the rolls' envelope circles as
+    /// seen on the plate, g0/2 + R − √(R² − z²), m (R beyond |z| ≥ R).
+    pub fn half_width_m(&self, z_m: f64) -> f64 {
+        let r = self.roll_radius_m;
+        let z = z_m.abs().min(r);
+        0.5 * self.gap_m + r - (r * r - z * z).sqrt()
+    }
+
+    /// Depth of the groove at `x_m`, `z_m` (m) as the grid samples it, m: the depth at z (the
+    /// full depth at and below the gap, linear to 0 at the height) inside the band, 0 outside.
+    pub fn depth_at_m(&self, x_m: f64, z_m: f64) -> f64 {
+        if z_m >= self.height_m || x_m.abs() > self.half_width_m(z_m) {
+            0.0
+        } else {
+            self.depth_m * (1.0 - z_m.max(0.0) / self.height_m)
+        }
+    }
+}
+
+/// The groove of `c`, checked, for rolls of radius `roll_radius_m` and initial gap `gap_m`
+/// (m); none without one.
+fn cheek_plate_groove(
+    c: &ConfinementEntry,
+    roll_radius_m: f64,
+    gap_m: f64,
+) -> Result<Option<CheekGroove>, MachineError> {
+    let Some(g) = &c.cheek_plate_groove else {
+        return Ok(None);
+    };
+    if c.kind != ConfinementKind::CheekPlates {
+        return err(
+            "confinement.cheek_plate_groove",
+            "a groove needs cheek plates: set `kind = \"cheek_plates\"`",
+        );
+    }
+    let depth_m = positive("confinement.cheek_plate_groove.depth_mm", g.depth_mm)? * 1e-3;
+    let height_m = positive("confinement.cheek_plate_groove.height_mm", g.height_mm)? * 1e-3;
+    if height_m >= roll_radius_m {
+        return err(
+            "confinement.cheek_plate_groove.height_mm",
+            format!(
+                "must be below the roll radius {} mm, got {}",
+                roll_radius_m * 1e3,
+                g.height_mm
+            ),
+        );
+    }
+    Ok(Some(CheekGroove {
+        depth_m,
+        height_m,
+        roll_radius_m,
+        gap_m,
+    }))
+}
+
+/// Grid lines from `lo` to `hi` (m, lo < hi) in `n` = ⌈(hi − lo) / `step`⌉ equal cells.
+fn grid_lines(lo: f64, hi: f64, step: f64) -> Vec<f64> {
+    let n = ((hi - lo) / step).ceil().max(1.0) as usize;
+    (0..=n)
+        .map(|i| {
+            if i == n {
+                hi
+            } else {
+                lo + (hi - lo) * i as f64 / n as f64
+            }
+        })
+        .collect()
+}
+
+/// Joins grid line runs that share their end points into one increasing list.
+fn join_lines(runs: &[Vec<f64>]) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    for run in runs {
+        for &v in run {
+            if out.last().is_none_or(|&last| v > last) {
+                out.push(v);
+            }
+        }
+    }
+    out
+}
+
+/// A cheek plate (or a hopper end wall) in the plane y = `y_m` over x ∈ [−`x_half_m`,
+/// `x_half_m`], z ∈ [`z_low_m`, `z_top_m`] (m), on `base`'s name, body and material: a polygon,
+/// or with a `groove` an inline triangle mesh, a height field over the plate's x–z rectangle
+/// whose face is set back (towards larger |y|) by the groove's depth
+/// ([`CheekGroove::depth_at_m`] at the grid nodes; the groove's side walls slope over one fine
+/// cell). The grid is fine (≤ 2 mm along x) over the groove's band and (≤ 5 mm along z) from the
+/// plate's bottom to the groove's height, with grid lines on the gap level and at the height;
+/// coarse (≤ 25 mm) elsewhere.
+pub fn cheek_plate_wall(
+    base: WallEntry,
+    y_m: f64,
+    x_half_m: f64,
+    z_low_m: f64,
+    z_top_m: f64,
+    groove: Option<&CheekGroove>,
+) -> WallEntry {
+    let Some(g) = groove else {
+        return WallEntry {
+            polygon: Some(PolygonEntry {
+                vertices_m: vec![
+                    [-x_half_m, y_m, z_low_m],
+                    [x_half_m, y_m, z_low_m],
+                    [x_half_m, y_m, z_top_m],
+                    [-x_half_m, y_m, z_top_m],
+                ],
+            }),
+            ..base
+        };
+    };
+    // Along x: fine, symmetric about x = 0 with a node there, over the widest band the groove
+    // has on the plate plus one cell for its side walls.
+    let z_groove_hi_m = g.height_m.min(z_top_m);
+    let widest_m = g.half_width_m(z_groove_hi_m).max(g.half_width_m(z_low_m));
+    let m = ((widest_m + GROOVE_FINE_DX_M) / GROOVE_FINE_DX_M).ceil();
+    let fine_x_m = (m * GROOVE_FINE_DX_M).min(x_half_m);
+    let fine: Vec<f64> = (0..=m as usize).map(|i| fine_x_m * i as f64 / m).collect();
+    let mut xs: Vec<f64> = fine.iter().rev().map(|x| -x).collect();
+    xs.extend_from_slice(&fine[1..]);
+    if fine_x_m < x_half_m {
+        let left = grid_lines(-x_half_m, -fine_x_m, GROOVE_COARSE_M);
+        let right = grid_lines(fine_x_m, x_half_m, GROOVE_COARSE_M);
+        xs = join_lines(&[left, xs, right]);
+    }
+    // Along z: fine from the bottom to the gap and on to the groove's height, coarse above.
+    let mut runs = Vec::new();
+    if z_low_m < 0.0 {
+        runs.push(grid_lines(z_low_m, 0.0_f64.min(z_top_m), GROOVE_FINE_DZ_M));
+    }
+    let z_fine_lo_m = z_low_m.max(0.0);
+    if z_groove_hi_m > z_fine_lo_m {
+        runs.push(grid_lines(z_fine_lo_m, z_groove_hi_m, GROOVE_FINE_DZ_M));
+    }
+    let z_coarse_lo_m = z_low_m.max(z_groove_hi_m);
+    if z_top_m > z_coarse_lo_m {
+        runs.push(grid_lines(z_coarse_lo_m, z_top_m, GROOVE_COARSE_M));
+    }
+    let zs = join_lines(&runs);
+    // Set back away from the roll ends: towards −y on the drive side, +y on the other.
+    let outward = if y_m < 0.0 { -1.0 } else { 1.0 };
+    let node = |x: f64, z: f64| [x, y_m + outward * g.depth_at_m(x, z), z];
+    let mut triangles = Vec::with_capacity(2 * (xs.len() - 1) * (zs.len() - 1));
+    for zw in zs.windows(2) {
+        for xw in xs.windows(2) {
+            let (a, b) = (node(xw[0], zw[0]), node(xw[1], zw[0]));
+            let (c, d) = (node(xw[1], zw[1]), node(xw[0], zw[1]));
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+        }
+    }
+    WallEntry {
+        mesh: Some(MeshEntry {
+            file: None,
+            triangles_m: Some(triangles),
+            scale: 1.0,
+            offset_m: [0.0; 3],
+        }),
+        ..base
+    }
+}
+
 /// The size classes of `entries` (key `key`) in metres, and the largest diameter, m.
 fn size_classes(
     key: &str,
@@ -213,6 +397,31 @@ pub fn expand(
     let clearance_m = non_negative("confinement.bypass_clearance_mm", c.bypass_clearance_mm)? * mm;
     let flange_height_m = positive("confinement.flange_height_mm", c.flange_height_mm)? * mm;
     let flanges = c.kind == ConfinementKind::Flanges && slice_m.is_none();
+    let groove = cheek_plate_groove(c, radius_m, gap0_m)?;
+    // Flange studs: the rolls' studs, on the band from the roll's envelope to the rim.
+    let flange_studs = if c.flange_studs {
+        if c.kind != ConfinementKind::Flanges {
+            return err(
+                "confinement.flange_studs",
+                "studs need flanges: set `kind = \"flanges\"`",
+            );
+        }
+        let Some(s) = &r.studs else {
+            return err(
+                "confinement.flange_studs",
+                "the flanges take the rolls' studs: give `machine.rolls.studs`",
+            );
+        };
+        Some(FlangeStudsEntry {
+            diameter_m: s.diameter_mm * mm,
+            height_m: s.height_mm * mm,
+            covered_fraction: 1.0 - s.autogenous_area_fraction,
+            inner_radius_m: radius_m,
+            facing: FacingEntry::PlusY,
+        })
+    } else {
+        None
+    };
     // Half-width between the side walls (cheek plates, or the flanges' planes).
     let side_y = match (slice_m, c.kind) {
         (Some(w), _) => 0.5 * w + overhang_m,
@@ -429,30 +638,35 @@ pub fn expand(
         };
         let x_half = x_centre + radius_m;
         for (side, y) in [("ds", -side_y), ("nds", side_y)] {
-            out.walls.push(WallEntry {
-                polygon: Some(PolygonEntry {
-                    vertices_m: vec![
-                        [-x_half, y, z_low],
-                        [x_half, y, z_low],
-                        [x_half, y, z_top],
-                        [-x_half, y, z_top],
-                    ],
-                }),
-                ..wall(&format!("{label}_{side}"), crate::scene::FRAME_BODY)
-            });
+            out.walls.push(cheek_plate_wall(
+                wall(&format!("{label}_{side}"), crate::scene::FRAME_BODY),
+                y,
+                x_half,
+                z_low,
+                z_top,
+                groove.as_ref(),
+            ));
         }
         if flanges {
             let body = match c.flange_roll {
                 FlangeRoll::Fixed => FIXED_ROLL,
                 FlangeRoll::Floating => FLOATING_ROLL,
             };
-            for (side, y) in [("ds", -0.5 * full_length_m), ("nds", 0.5 * full_length_m)] {
+            // Studs face the rolls: the drive side's (y < 0) towards +y, the other's towards −y.
+            let sides = [
+                ("ds", -0.5 * full_length_m, FacingEntry::PlusY),
+                ("nds", 0.5 * full_length_m, FacingEntry::MinusY),
+            ];
+            for (side, y, facing) in sides {
                 out.walls.push(WallEntry {
                     flange: Some(FlangeEntry {
                         y_m: y,
                         inner_radius_m: 0.0,
                         outer_radius_m: radius_m + flange_height_m,
-                        studs: None,
+                        studs: flange_studs.as_ref().map(|s| FlangeStudsEntry {
+                            facing,
+                            ..s.clone()
+                        }),
                     }),
                     ..wall(&format!("flange_{side}"), body)
                 });

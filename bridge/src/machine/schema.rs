@@ -164,6 +164,22 @@ pub struct ConfinementEntry {
     /// The roll that carries the flanges: `"fixed"` or `"floating"`.
     #[serde(default)]
     pub flange_roll: FlangeRoll,
+    /// Studs on the flanges' faces towards the rolls, like the rolls' studs (flanges only).
+    #[serde(default)]
+    pub flange_studs: bool,
+    /// A worn groove in the cheek plates (cheek plates only); none: plane plates.
+    pub cheek_plate_groove: Option<GrooveEntry>,
+}
+
+/// `cheek_plate_groove = { … }`: the plates worn back (away from the roll ends) between the
+/// rolls' envelopes, deepest at the gap, shallower linearly up to `height_mm` above it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GrooveEntry {
+    /// Depth at the gap level (and below it), mm.
+    pub depth_mm: f64,
+    /// Height above the gap where the depth has fallen to 0, mm.
+    pub height_mm: f64,
 }
 
 fn default_clearance() -> f64 {
@@ -181,6 +197,8 @@ impl Default for ConfinementEntry {
             cheek_plate_below_gap_mm: 0.0,
             flange_height_mm: default_flange_height(),
             flange_roll: FlangeRoll::default(),
+            flange_studs: false,
+            cheek_plate_groove: None,
         }
     }
 }
