@@ -299,3 +299,184 @@ fn segregated_feed_gives_each_half_of_the_hopper_its_sizes() {
     let (slice, _) = expand(&scene.file, &machine, Generation { quick: true }).unwrap();
     assert_eq!(slice.factories.len(), 1);
 }
+
+/// The walls of `scene` built at full length, by name.
+fn built_wall(scene: &Scene, name: &str) -> hpgr_dem::WallShape {
+    let built = scene.build().unwrap();
+    let wall = built.dem.walls().iter().find(|w| w.name == name);
+    wall.unwrap_or_else(|| panic!("no wall {name}"))
+        .shape
+        .clone()
+}
+
+/// The one touch of a sphere of `radius_m` at `centre` with `shape`.
+#[track_caller]
+fn one_touch(
+    shape: &hpgr_dem::WallShape,
+    centre: glam::DVec3,
+    radius_m: f64,
+) -> hpgr_dem::wall::WallTouch {
+    let mut out = hpgr_dem::wall::Touches::new();
+    shape.touches(centre, radius_m, &mut out);
+    assert_eq!(out.len(), 1, "at {centre}: {:?}", out.as_slice());
+    out.as_slice()[0]
+}
+
+/// The worn plates' groove: 15 mm deep at the gap centre, half that at half its height, none at
+/// its height and outside the band between the rolls' envelopes; set back away from the rolls
+/// on both sides. Sampled with a 1 mm sphere 0.4 mm in front of the expected surface, along its
+/// normal: the touch lies on the expected surface point with the expected overlap.
+#[test]
+fn worn_cheek_plates_follow_their_groove() {
+    use glam::DVec3;
+    let scene = Scene::load(&scenes_dir().join("pilot-cheek-plates-worn.toml")).unwrap();
+    // Plates 11 mm beyond the roll ends, L/2 = 160 mm; the groove's face slopes by 15/100.
+    let plane_y = 0.171;
+    let sloped = DVec3::new(0.0, 1.0, 0.15).normalize();
+    let (radius, gap) = (1e-3, 4e-4);
+    for (name, side) in [("cheek_plate_nds", 1.0), ("cheek_plate_ds", -1.0)] {
+        let plate = built_wall(&scene, name);
+        assert!(matches!(plate, hpgr_dem::WallShape::Mesh(_)), "{name}");
+        // (x, z, expected depth, outward normal of the face there, towards larger |y|).
+        let samples = [
+            (0.0, 0.0, 0.015, sloped),
+            (0.0, 0.05, 0.0075, sloped),
+            // Between grid nodes, inside the band (half-width 5.0 to 5.5 mm there).
+            (0.001, 0.0525, 0.015 * (1.0 - 0.525), sloped),
+            (0.0, 0.1, 0.0, DVec3::Y),
+            (0.0, 0.2, 0.0, DVec3::Y),
+            // Outside the band: at z = 50 mm it is 5.0 mm wide on either side of x = 0.
+            (0.05, 0.05, 0.0, DVec3::Y),
+            (-0.3, 0.02, 0.0, DVec3::Y),
+        ];
+        for (x, z, depth, normal) in samples {
+            let normal = DVec3::new(normal.x, side * normal.y, normal.z);
+            let surface = DVec3::new(x, side * (plane_y + depth), z);
+            let t = one_touch(&plate, surface - normal * gap, radius);
+            assert!(
+                (t.point - surface).length() < 1e-9,
+                "{name} at x {x}, z {z}: {} vs {surface}",
+                t.point
+            );
+            assert!((t.overlap_m - (radius - gap)).abs() < 1e-9, "{name}: {t:?}");
+        }
+    }
+    // Without the groove the plates are the plain polygons of the base case.
+    let plain = pilot();
+    let machine = plain.file.machine.clone().unwrap();
+    let (file, _) = expand(&plain.file, &machine, Generation::default()).unwrap();
+    let plate = file
+        .walls
+        .iter()
+        .find(|w| w.name == "cheek_plate_ds")
+        .unwrap();
+    assert!(plate.mesh.is_none());
+    let v = &plate.polygon.as_ref().unwrap().vertices_m;
+    assert_eq!(v.len(), 4);
+    // x = ±(D/2 + g0/2 + D/2), y = −0.171, from the gap level up.
+    for (vertex, (x, z_low)) in
+        v.iter()
+            .zip([(-1.0, true), (1.0, true), (1.0, false), (-1.0, false)])
+    {
+        assert!((vertex[0] - x * 1.0025).abs() < 1e-12, "{vertex:?}");
+        assert!((vertex[1] + plane_y).abs() < 1e-12, "{vertex:?}");
+        assert_eq!(vertex[2] == 0.0, z_low, "{vertex:?}");
+    }
+    let shape = built_wall(&plain, "cheek_plate_ds");
+    assert!(matches!(shape, hpgr_dem::WallShape::Polygon(_)));
+}
+
+/// The studded flanges: the rolls' studs in rings from D/2 to the rim, facing the rolls; a
+/// sphere resting on a stud's top is pushed back towards the roll.
+#[test]
+fn studded_flanges_carry_the_rolls_studs() {
+    use glam::DVec3;
+    let scene = Scene::load(&scenes_dir().join("pilot-flanges-studded.toml")).unwrap();
+    // s = √((π 15.9²/4) / 0.35) = 23.82 mm: rings at 511.9 and 535.7 mm (≤ 550 − 7.95).
+    let pitch = (std::f64::consts::PI * 0.0159_f64.powi(2) / 4.0 / 0.35).sqrt();
+    for (name, y, sign) in [("flange_ds", -0.16, 1.0), ("flange_nds", 0.16, -1.0)] {
+        let shape = built_wall(&scene, name);
+        let hpgr_dem::WallShape::Flange(f) = &shape else {
+            panic!("{name} is not a flange");
+        };
+        assert_eq!(f.stud_ring_counts(), &[135, 141], "{name}");
+        assert!((f.stud_ring_radii_m()[0] - (0.5 + 0.5 * pitch)).abs() < 1e-12);
+        assert!((f.stud_ring_radii_m()[1] - (0.5 + 1.5 * pitch)).abs() < 1e-12);
+        let studs = f.studs().unwrap();
+        assert_eq!(studs.facing.sign(), sign, "{name}");
+        assert_eq!((studs.diameter_m, studs.height_m), (0.0159, 0.005));
+        assert!((studs.covered_fraction - 0.35).abs() < 1e-12);
+        // 1 mm into stud 0 of ring 0 (at azimuth 0) from the roll's side: top 5 mm out.
+        let rho = f.stud_ring_radii_m()[0];
+        let t = one_touch(&shape, DVec3::new(rho, y + sign * 0.007, 0.0), 0.003);
+        assert_eq!(Some(t.element), f.stud_element(0, 0));
+        assert!((t.overlap_m - 0.001).abs() < 1e-12, "{t:?}");
+        assert!((t.normal - DVec3::Y * sign).length() < 1e-12, "{t:?}");
+    }
+    // The smooth scene's flanges have none.
+    let smooth = Scene::load(&scenes_dir().join("pilot-flanges-smooth.toml")).unwrap();
+    let hpgr_dem::WallShape::Flange(f) = built_wall(&smooth, "flange_ds") else {
+        panic!("not a flange");
+    };
+    assert!(f.studs().is_none());
+}
+
+#[test]
+fn bad_confinement_settings_name_their_key() {
+    let load = |file: &str| {
+        let path = scenes_dir().join(file);
+        (std::fs::read_to_string(&path).unwrap(), path)
+    };
+    let (worn, worn_path) = load("pilot-cheek-plates-worn.toml");
+    let (studded, studded_path) = load("pilot-flanges-studded.toml");
+    let cases = [
+        (
+            &worn,
+            &worn_path,
+            "depth_mm = 15.0",
+            "depth_mm = -1.0",
+            "machine.confinement.cheek_plate_groove.depth_mm",
+        ),
+        (
+            &worn,
+            &worn_path,
+            "height_mm = 100.0",
+            "height_mm = 0.0",
+            "machine.confinement.cheek_plate_groove.height_mm",
+        ),
+        (
+            &worn,
+            &worn_path,
+            "height_mm = 100.0",
+            "height_mm = 600.0",
+            "machine.confinement.cheek_plate_groove.height_mm",
+        ),
+        (
+            &worn,
+            &worn_path,
+            "kind = \"cheek_plates\"",
+            "kind = \"flanges\"",
+            "machine.confinement.cheek_plate_groove",
+        ),
+        (
+            &studded,
+            &studded_path,
+            "kind = \"flanges\"",
+            "kind = \"cheek_plates\"",
+            "machine.confinement.flange_studs",
+        ),
+        (
+            &studded,
+            &studded_path,
+            "studs = { diameter_mm",
+            "# studs = { diameter_mm",
+            "machine.confinement.flange_studs",
+        ),
+    ];
+    for (text, path, from, to, key) in cases {
+        assert!(text.contains(from), "{from}");
+        let scene = Scene::parse(&text.replacen(from, to, 1), path).unwrap();
+        let e = scene.build().unwrap_err();
+        assert_eq!(e.key(), key, "{e}");
+    }
+}
