@@ -605,3 +605,54 @@ fn bad_confinement_settings_name_their_key() {
         assert_eq!(e.key(), key, "{e}");
     }
 }
+
+/// The confinement variants a slice has none of, in narrow full-length machines (40 mm of roll,
+/// 1 kg of feed) to 0.02 s after the release, side by side on one thread each: the studded
+/// flanges, and the worn spring-loaded cheek plates (grooved meshes on hinged bodies, the preload
+/// weak enough for the feed to open them). Each run ends without error, with its mass balance
+/// within 1 % and the rolls drawing power.
+#[test]
+fn narrow_machines_run_with_studded_flanges_and_worn_spring_loaded_plates() {
+    let narrow = |name: &str| {
+        let mut scene = Scene::load(&scenes_dir().join(name)).unwrap();
+        let machine = scene.file.machine.as_mut().unwrap();
+        machine.rolls.length_mm = 40.0;
+        machine.hopper.fill_mass_kg = 1.0;
+        if let Some(spring) = machine.confinement.cheek_plate_spring.as_mut() {
+            spring.preload_torque_n_m = 0.5;
+            spring.hinge_above_gap_mm = 350.0;
+        }
+        (name.to_string(), scene)
+    };
+    let scenes = [
+        narrow("pilot-flanges-studded.toml"),
+        narrow("pilot-cheek-plates-worn-spring.toml"),
+    ];
+    std::thread::scope(|s| {
+        for (name, scene) in &scenes {
+            s.spawn(move || {
+                let mut built = scene.build_with(Generation::default()).unwrap();
+                let until_s = built.machine.as_ref().unwrap().release_s + 0.02;
+                let summary = rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .build()
+                    .unwrap()
+                    .install(|| {
+                        run(
+                            &mut built,
+                            name,
+                            &RunOptions {
+                                until_s: Some(until_s),
+                                ..RunOptions::default()
+                            },
+                        )
+                    });
+                assert_eq!(summary.error, None, "{name}");
+                let m = summary.machine.unwrap();
+                assert!(m.fed_kg > 0.9, "{name}: fed {} kg", m.fed_kg);
+                assert!(m.mass_balance_error().abs() < 0.01, "{name}: {m:?}");
+                assert!(m.power_w > 0.0, "{name}: power {} W", m.power_w);
+            });
+        }
+    });
+}
