@@ -99,10 +99,11 @@ mod tests {
         king.validate().unwrap();
         let b = king.matrix(&classes);
         for j in 0..classes.len() - 1 {
-            let column: f64 = (0..classes.len()).map(|i| b[i][j]).sum();
-            assert!((column - 1.0).abs() < 1e-12, "column {j}: {column}");
-            assert!((0..=j).all(|i| b[i][j] == 0.0));
-            assert!((j + 1..classes.len()).all(|i| b[i][j] >= 0.0), "column {j}");
+            let column: Vec<f64> = b.iter().map(|row| row[j]).collect();
+            let total: f64 = column.iter().sum();
+            assert!((total - 1.0).abs() < 1e-12, "column {j}: {total}");
+            assert!(column[..=j].iter().all(|&v| v == 0.0));
+            assert!(column[j + 1..].iter().all(|&v| v >= 0.0), "column {j}");
         }
         assert!(b.iter().all(|row| row[classes.len() - 1] == 0.0));
         // Above ω the function is φ r^γ + (1 − φ) r^β.
