@@ -68,6 +68,18 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// The hybrid population-balance model (PHYSICS.md §8) on a machine run: the product's
+    /// fineness per section along the rolls and in total.
+    Pbm {
+        /// The run summary (JSON, `hpgr run --summary`) of a machine run.
+        summary: PathBuf,
+        /// The feed size distribution: `size_mm,passing_percent` rows (data/pellet-feed.csv).
+        #[arg(long, value_name = "FILE.csv")]
+        feed: PathBuf,
+        /// The selection function's s1E, t/kWh (default: the source study's 0.247).
+        #[arg(long, value_name = "T_PER_KWH")]
+        s1e: Option<f64>,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -186,6 +198,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Pbm { summary, feed, s1e } => pbm_command(&summary, &feed, s1e),
         Command::Bench { which } => match which {
             Bench::DenseBed {
                 peer,
@@ -409,5 +422,21 @@ fn check_command(path: &Path) -> Result<()> {
             c.settings.extrapolation
         );
     }
+    Ok(())
+}
+
+/// `hpgr pbm`: the hybrid model's product of a machine run.
+fn pbm_command(summary: &Path, feed: &Path, s1e: Option<f64>) -> Result<()> {
+    use hpgr_bridge::pbm;
+    let machine = pbm::read_machine_summary(summary)?;
+    let feed = pbm::FeedCurve::read(feed)?;
+    let mut settings = pbm::PbmSettings::default();
+    if let Some(s) = s1e {
+        settings.selection.s1_t_per_kwh = s;
+    }
+    print!(
+        "{}",
+        pbm::predict(&machine, &feed, &settings)?.table_markdown()
+    );
     Ok(())
 }

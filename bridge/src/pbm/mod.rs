@@ -5,17 +5,30 @@
 //! - [`sizes`]: the size classes (sieve sizes down to a pan) and a distribution over them;
 //! - [`breakage`]: King's non-normalisable breakage function and its class matrix b_ij;
 //! - [`selection`]: the Herbst–Fuerstenau specific selection function s_i^E;
-//! - [`reid`]: Reid's solution of dw_i/dτ = Σ_{j<i} b_ij k_j w_j − k_i w_i.
+//! - [`reid`]: Reid's solution of dw_i/dτ = Σ_{j<i} b_ij k_j w_j − k_i w_i;
+//! - [`hybrid`]: the sections along the rolls, sharing out the DEM's power and throughput by its
+//!   force and flow profiles;
+//! - [`feed`]: a feed size distribution from a file;
+//! - [`predict`]: all of it on a machine run's summary (`hpgr pbm`).
 
 pub mod breakage;
+pub mod feed;
+pub mod hybrid;
+pub mod predict;
 pub mod reid;
 pub mod selection;
 pub mod sizes;
 
 pub use breakage::KingBreakage;
+pub use feed::FeedCurve;
+pub use hybrid::{hybrid_product, HybridProduct, SectionInputs};
+pub use predict::{predict, read_machine_summary, PbmSettings, Prediction};
 pub use reid::ReidSolution;
 pub use selection::HerbstFuerstenau;
 pub use sizes::SizeClasses;
+
+/// The size the product's fineness is quoted at (percent passing), mm.
+pub const FINENESS_SIZE_MM: f64 = 0.045;
 
 /// Bad input to the population-balance model: the quantity and what is wrong with it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

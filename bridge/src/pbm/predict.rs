@@ -1,0 +1,177 @@
+//! The hybrid model on a machine run (`hpgr pbm`): the feed laid on its size classes, the source
+//! study's breakage and selection functions, the run's power, throughput and profiles, and the
+//! product per section and in total.
+
+use std::fmt::Write;
+use std::path::Path;
+
+use super::feed::FeedCurve;
+use super::{hybrid_product, pbm_err, HerbstFuerstenau, HybridProduct, KingBreakage, PbmError};
+use super::{ReidSolution, SectionInputs, SizeClasses, FINENESS_SIZE_MM};
+use crate::machine::MachineSummary;
+
+/// The breakage and selection functions of a prediction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PbmSettings {
+    /// King's breakage function.
+    pub breakage: KingBreakage,
+    /// The specific selection function.
+    pub selection: HerbstFuerstenau,
+}
+
+impl Default for PbmSettings {
+    /// The source study's fit (PHYSICS.md §8).
+    fn default() -> Self {
+        Self {
+            breakage: KingBreakage::SOURCE_FIT,
+            selection: HerbstFuerstenau::SOURCE_FIT,
+        }
+    }
+}
+
+/// The product the hybrid model predicts for a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prediction {
+    /// The size classes.
+    pub classes: SizeClasses,
+    /// The feed's fractions.
+    pub feed: Vec<f64>,
+    /// Centres of the sections along the roll axis, m.
+    pub section_centres_m: Vec<f64>,
+    /// The sections' energies and products, and the total product.
+    pub product: HybridProduct,
+    /// Power and throughput the sections share, kW and t/h.
+    pub power_kw: f64,
+    /// Total throughput, t/h.
+    pub throughput_t_per_h: f64,
+}
+
+/// Reads the `machine` summary of a run summary JSON (`hpgr run --summary`).
+pub fn read_machine_summary(path: &Path) -> Result<MachineSummary, PbmError> {
+    let name = format!("run summary `{}`", path.display());
+    let text = std::fs::read_to_string(path).or_else(|e| pbm_err(&name, e.to_string()))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).or_else(|e| pbm_err(&name, e.to_string()))?;
+    let Some(machine) = value.get("machine").filter(|m| !m.is_null()) else {
+        return pbm_err(&name, "no `machine` summary: run a machine scene");
+    };
+    serde_json::from_value(machine.clone()).or_else(|e| pbm_err(&name, e.to_string()))
+}
+
+/// The hybrid model's product for the run `summary` with `feed` and `settings`.
+pub fn predict(
+    summary: &MachineSummary,
+    feed: &FeedCurve,
+    settings: &PbmSettings,
+) -> Result<Prediction, PbmError> {
+    settings.breakage.validate()?;
+    settings.selection.validate()?;
+    let (classes, fractions) = feed.classes()?;
+    let b = settings.breakage.matrix(&classes);
+    let rates = settings.selection.rates_t_per_kwh(&classes);
+    let reid = ReidSolution::new(&fractions, &rates, &b)?;
+    let power_kw = 1e-3 * summary.power_w;
+    let throughput_t_per_h = 3.6 * summary.throughput_total_kg_per_s;
+    let product = hybrid_product(
+        &reid,
+        &SectionInputs {
+            power_kw,
+            throughput_t_per_h,
+            force_profile: &summary.force_profile_n,
+            flow_profile: &summary.flow_profile_kg_per_s,
+        },
+    )?;
+    Ok(Prediction {
+        classes,
+        feed: fractions,
+        section_centres_m: summary.profile_bin_centres_m.clone(),
+        product,
+        power_kw,
+        throughput_t_per_h,
+    })
+}
+
+impl Prediction {
+    /// The product's percent passing `x_mm`.
+    pub fn passing_percent(&self, x_mm: f64) -> f64 {
+        100.0 * self.classes.passing(&self.product.product, x_mm)
+    }
+
+    /// The result in Markdown: the totals, then each section with flow.
+    pub fn table_markdown(&self) -> String {
+        let mut s = String::new();
+        let um = 1e3 * FINENESS_SIZE_MM;
+        let _ = writeln!(
+            s,
+            "Hybrid PBM: {:.1} kW over {:.2} t/h ({:.3} kWh/t)\n",
+            self.power_kw,
+            self.throughput_t_per_h,
+            self.power_kw / self.throughput_t_per_h
+        );
+        let _ = writeln!(s, "| | passing {um:.0} µm (%) |\n|---|---|");
+        let feed = 100.0 * self.classes.passing(&self.feed, FINENESS_SIZE_MM);
+        let _ = writeln!(s, "| feed | {feed:.1} |");
+        let _ = writeln!(
+            s,
+            "| product | {:.1} |\n",
+            self.passing_percent(FINENESS_SIZE_MM)
+        );
+        let _ = writeln!(
+            s,
+            "| section centre y (mm) | E (kWh/t) | passing {um:.0} µm (%) |\n|---|---|---|"
+        );
+        for ((y, e), p) in self
+            .section_centres_m
+            .iter()
+            .zip(&self.product.section_energy_kwh_per_t)
+            .zip(&self.product.section_product)
+        {
+            if *e > 0.0 {
+                let passing = 100.0 * self.classes.passing(p, FINENESS_SIZE_MM);
+                let _ = writeln!(s, "| {:.1} | {e:.3} | {passing:.1} |", 1e3 * y);
+            }
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_summary_gives_the_product_of_its_energy() {
+        let summary = MachineSummary {
+            power_w: 66.1e3,
+            throughput_total_kg_per_s: 26.8 / 3.6,
+            profile_bin_centres_m: vec![-0.1, 0.0, 0.1],
+            force_profile_n: vec![1.0; 3],
+            flow_profile_kg_per_s: vec![2.0; 3],
+            ..MachineSummary::default()
+        };
+        let path = std::env::temp_dir().join(format!("hpgr-pbm-{}.json", std::process::id()));
+        let json = serde_json::json!({ "scene": "test", "machine": summary });
+        std::fs::write(&path, json.to_string()).unwrap();
+        let read = read_machine_summary(&path).unwrap();
+        assert_eq!(read, summary);
+        std::fs::write(&path, r#"{"scene": "test", "machine": null}"#).unwrap();
+        let e = read_machine_summary(&path).unwrap_err().to_string();
+        assert!(e.contains("no `machine` summary"), "{e}");
+        std::fs::remove_file(&path).unwrap();
+
+        let feed = FeedCurve::parse("0.3,100\n0.103,80\n0.045,28\n0.01,2\n", "feed").unwrap();
+        let p = predict(&summary, &feed, &PbmSettings::default()).unwrap();
+        // Uniform profiles: every section at P/Q, the product Reid's at that energy.
+        let (classes, fractions) = feed.classes().unwrap();
+        let reid = ReidSolution::new(
+            &fractions,
+            &HerbstFuerstenau::SOURCE_FIT.rates_t_per_kwh(&classes),
+            &KingBreakage::SOURCE_FIT.matrix(&classes),
+        )
+        .unwrap();
+        let want = 100.0 * classes.passing(&reid.at(66.1 / 26.8), FINENESS_SIZE_MM);
+        assert!((p.passing_percent(FINENESS_SIZE_MM) - want).abs() < 1e-9);
+        assert!(want > 100.0 * classes.passing(&fractions, FINENESS_SIZE_MM));
+        assert!(p.table_markdown().contains("| product |"));
+    }
+}
