@@ -8,6 +8,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod body;
+pub mod breakage;
 pub mod contact;
 pub mod factory;
 pub mod material;
