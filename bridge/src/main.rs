@@ -77,8 +77,12 @@ enum Command {
         #[arg(long, value_name = "FILE.csv")]
         feed: PathBuf,
         /// The selection function's s1E, t/kWh (default: the source study's 0.247).
-        #[arg(long, value_name = "T_PER_KWH")]
+        #[arg(long, value_name = "T_PER_KWH", conflicts_with = "fit_passing")]
         s1e: Option<f64>,
+        /// Calibrate: fit s1E so that the product passes 45 µm by this percentage, print it and
+        /// the prediction with it.
+        #[arg(long, value_name = "PERCENT")]
+        fit_passing: Option<f64>,
     },
     /// Benchmarks.
     Bench {
@@ -198,7 +202,12 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Pbm { summary, feed, s1e } => pbm_command(&summary, &feed, s1e),
+        Command::Pbm {
+            summary,
+            feed,
+            s1e,
+            fit_passing,
+        } => pbm_command(&summary, &feed, s1e, fit_passing),
         Command::Bench { which } => match which {
             Bench::DenseBed {
                 peer,
@@ -426,13 +435,23 @@ fn check_command(path: &Path) -> Result<()> {
 }
 
 /// `hpgr pbm`: the hybrid model's product of a machine run.
-fn pbm_command(summary: &Path, feed: &Path, s1e: Option<f64>) -> Result<()> {
+fn pbm_command(
+    summary: &Path,
+    feed: &Path,
+    s1e: Option<f64>,
+    fit_passing: Option<f64>,
+) -> Result<()> {
     use hpgr_bridge::pbm;
     let machine = pbm::read_machine_summary(summary)?;
     let feed = pbm::FeedCurve::read(feed)?;
     let mut settings = pbm::PbmSettings::default();
     if let Some(s) = s1e {
         settings.selection.s1_t_per_kwh = s;
+    }
+    if let Some(target) = fit_passing {
+        let s1 = pbm::fit_s1e(&machine, &feed, &settings, target)?;
+        println!("fitted s1E = {s1:.4} t/kWh (product {target} % passing 45 µm)\n");
+        settings.selection.s1_t_per_kwh = s1;
     }
     print!(
         "{}",

@@ -22,7 +22,7 @@ pub mod sizes;
 pub use breakage::KingBreakage;
 pub use feed::FeedCurve;
 pub use hybrid::{hybrid_product, HybridProduct, SectionInputs};
-pub use predict::{predict, read_machine_summary, PbmSettings, Prediction};
+pub use predict::{fit_s1e, predict, read_machine_summary, PbmSettings, Prediction};
 pub use reid::ReidSolution;
 pub use selection::HerbstFuerstenau;
 pub use sizes::SizeClasses;

@@ -91,6 +91,42 @@ pub fn predict(
     })
 }
 
+/// The s1E (t/kWh) with which the hybrid model's product of `summary` passes 45 µm by
+/// `target_percent`, everything else of `settings` kept (the source study's calibration on one
+/// test): bisection in log s1E over [1e-4, 1e2] t/kWh, where the fineness rises with s1E.
+pub fn fit_s1e(
+    summary: &MachineSummary,
+    feed: &FeedCurve,
+    settings: &PbmSettings,
+    target_percent: f64,
+) -> Result<f64, PbmError> {
+    let at = |s1: f64| -> Result<f64, PbmError> {
+        let mut s = *settings;
+        s.selection.s1_t_per_kwh = s1;
+        Ok(predict(summary, feed, &s)?.passing_percent(FINENESS_SIZE_MM))
+    };
+    let (mut lo, mut hi) = (1e-4f64.ln(), 1e2f64.ln());
+    let (low, high) = (at(lo.exp())?, at(hi.exp())?);
+    if !(low..=high).contains(&target_percent) {
+        return pbm_err(
+            "target passing 45 µm (%)",
+            format!(
+                "{target_percent} % is out of reach: s1E from 1e-4 to 100 t/kWh gives \
+                 {low:.2} to {high:.2} %"
+            ),
+        );
+    }
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid.exp())? < target_percent {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok((0.5 * (lo + hi)).exp())
+}
+
 impl Prediction {
     /// The product's percent passing `x_mm`.
     pub fn passing_percent(&self, x_mm: f64) -> f64 {
@@ -173,5 +209,11 @@ mod tests {
         assert!((p.passing_percent(FINENESS_SIZE_MM) - want).abs() < 1e-9);
         assert!(want > 100.0 * classes.passing(&fractions, FINENESS_SIZE_MM));
         assert!(p.table_markdown().contains("| product |"));
+        // Fitting s1E to the fineness it gives returns it.
+        let target = p.passing_percent(FINENESS_SIZE_MM);
+        let s1 = fit_s1e(&summary, &feed, &PbmSettings::default(), target).unwrap();
+        assert!((s1 / 0.247 - 1.0).abs() < 1e-9, "s1E {s1}");
+        // Coarser than the feed is out of reach (breakage only makes it finer).
+        assert!(fit_s1e(&summary, &feed, &PbmSettings::default(), 10.0).is_err());
     }
 }
