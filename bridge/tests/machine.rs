@@ -10,8 +10,8 @@ use hpgr_bridge::machine::generate::{
     STOP_STIFFNESS_N_PER_M,
 };
 use hpgr_bridge::machine::{expand, Generation};
-use hpgr_bridge::run::{run, RunOptions};
-use hpgr_bridge::scene::Scene;
+use hpgr_bridge::run::{run, RunOptions, RunSummary};
+use hpgr_bridge::scene::{BuiltScene, Scene};
 use hpgr_dem::{Region, Wrench};
 
 fn scenes_dir() -> PathBuf {
@@ -29,6 +29,25 @@ fn machine_scenes() -> Vec<(PathBuf, Scene)> {
         .collect();
     out.sort_by(|a, b| a.0.cmp(&b.0));
     out
+}
+
+/// Runs `built` on a one-thread pool until `after_s` past its floating roll's release.
+fn run_past_release_on_one_thread(built: &mut BuiltScene, name: &str, after_s: f64) -> RunSummary {
+    let until_s = built.machine.as_ref().unwrap().release_s + after_s;
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| {
+            run(
+                built,
+                name,
+                &RunOptions {
+                    until_s: Some(until_s),
+                    ..RunOptions::default()
+                },
+            )
+        })
 }
 
 fn pilot() -> Scene {
@@ -356,21 +375,7 @@ fn spring_loaded_cheek_plates_open_away_from_the_roll_ends() {
         .map(|h| h.body)
         .collect();
     let closed: Vec<_> = plates.iter().map(|&b| built.dem.bodies()[b]).collect();
-    let until_s = built.machine.as_ref().unwrap().release_s + 0.02;
-    let summary = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap()
-        .install(|| {
-            run(
-                &mut built,
-                "spring plates",
-                &RunOptions {
-                    until_s: Some(until_s),
-                    ..RunOptions::default()
-                },
-            )
-        });
+    let summary = run_past_release_on_one_thread(&mut built, "spring plates", 0.02);
     assert_eq!(summary.error, None);
     let m = summary.machine.unwrap();
     assert!(m.mass_balance_error().abs() < 0.01, "{m:?}");
@@ -632,21 +637,7 @@ fn narrow_machines_run_with_studded_flanges_and_worn_spring_loaded_plates() {
         for (name, scene) in &scenes {
             s.spawn(move || {
                 let mut built = scene.build_with(Generation::default()).unwrap();
-                let until_s = built.machine.as_ref().unwrap().release_s + 0.02;
-                let summary = rayon::ThreadPoolBuilder::new()
-                    .num_threads(1)
-                    .build()
-                    .unwrap()
-                    .install(|| {
-                        run(
-                            &mut built,
-                            name,
-                            &RunOptions {
-                                until_s: Some(until_s),
-                                ..RunOptions::default()
-                            },
-                        )
-                    });
+                let summary = run_past_release_on_one_thread(&mut built, name, 0.02);
                 assert_eq!(summary.error, None, "{name}");
                 let m = summary.machine.unwrap();
                 assert!(m.fed_kg > 0.9, "{name}: fed {} kg", m.fed_kg);
