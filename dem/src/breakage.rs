@@ -1,7 +1,11 @@
 //! The Tavares (UFRJ) breakage model's particle laws (PHYSICS.md §4): the size-dependent,
 //! upper-truncated log-normal distribution of the specific fracture energy, the damage a
-//! particle accumulates from stressing below its fracture energy, and the t10 of its progeny.
-//! (The replacement of a broken particle by its fragments is not here yet.)
+//! particle accumulates from stressing below its fracture energy, the t10 of its progeny and the
+//! progeny's sizes. (Placing the fragments in the parent's volume is not here yet.)
+//!
+//! The progeny's size distribution is the documented simpler family PHYSICS.md §4 allows: the
+//! Gaudin–Schuhmann power law through t10, P(x) = (x/d)^m with m = −log10(t10), the mass
+//! fraction of the progeny finer than x (P(d/10) = t10, P(d) = 1).
 
 use crate::DemError;
 
@@ -137,6 +141,75 @@ impl TavaresParameters {
     }
 }
 
+/// The fragments of one breakage event: those inserted and the mass left to the fines ledger.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Progeny {
+    /// Diameters of the fragments to insert (each ≥ Dmin), m.
+    pub diameters_m: Vec<f64>,
+    /// Volume of the progeny below Dmin (the fines ledger), m³; with the parent's volume and the
+    /// fragments' it balances to round-off.
+    pub fines_volume_m3: f64,
+}
+
+/// Volume of a sphere of diameter `d_m`, m³.
+fn sphere_volume_m3(d_m: f64) -> f64 {
+    std::f64::consts::FRAC_PI_6 * d_m * d_m * d_m
+}
+
+/// The progeny of a parent of diameter `parent_m` broken with `t10` (in (0, 1)): the power law
+/// P(x) = (x/d)^m, m = −log10(t10). The mass below `d_min_m` goes to the ledger. The rest is laid
+/// out in √2 size classes from d down to Dmin: each class's mass (plus what the class above left)
+/// is filled with fragments drawn from the law's number distribution inside the class
+/// (`next_uniform` gives uniform numbers in [0, 1)) while the next one fits, and what is left
+/// passes to the class below, the last class's remainder to the ledger: no mass is lost.
+pub fn progeny(
+    parent_m: f64,
+    t10: f64,
+    d_min_m: f64,
+    mut next_uniform: impl FnMut() -> f64,
+) -> Progeny {
+    let parent_volume_m3 = sphere_volume_m3(parent_m);
+    if d_min_m >= parent_m {
+        return Progeny {
+            diameters_m: Vec::new(),
+            fines_volume_m3: parent_volume_m3,
+        };
+    }
+    let m = -t10.clamp(1e-12, 1.0 - 1e-12).log10();
+    let passing = |x: f64| (x / parent_m).powf(m);
+    // Number density ∝ x^(m − 4) on [lo, hi): inverse transform of its integral.
+    let k = m - 3.0;
+    let draw = |lo: f64, hi: f64, u: f64| {
+        if k.abs() < 1e-9 {
+            lo * (hi / lo).powf(u)
+        } else {
+            (lo.powf(k) + u * (hi.powf(k) - lo.powf(k))).powf(1.0 / k)
+        }
+    };
+    let mut diameters_m = Vec::new();
+    let mut carried_m3 = 0.0;
+    let mut upper_m = parent_m;
+    while upper_m > d_min_m {
+        let lower_m = (upper_m / std::f64::consts::SQRT_2).max(d_min_m);
+        let mut left_m3 = parent_volume_m3 * (passing(upper_m) - passing(lower_m)) + carried_m3;
+        loop {
+            let d = draw(lower_m, upper_m, next_uniform());
+            let v = sphere_volume_m3(d);
+            if v > left_m3 {
+                break;
+            }
+            diameters_m.push(d);
+            left_m3 -= v;
+        }
+        carried_m3 = left_m3;
+        upper_m = lower_m;
+    }
+    Progeny {
+        diameters_m,
+        fines_volume_m3: parent_volume_m3 * passing(d_min_m) + carried_m3,
+    }
+}
+
 /// Φ⁻¹(u), the standard normal quantile of `u` in (0, 1): Acklam's rational approximation refined
 /// by one Halley step on erfc (to about machine precision).
 pub fn standard_normal_quantile(u: f64) -> f64 {
@@ -267,6 +340,35 @@ mod tests {
             previous = d;
         }
         assert_eq!(P.damage(0.0, 1000.0), 0.0);
+    }
+
+    #[test]
+    fn the_progeny_conserves_the_parent_and_follows_its_t10() {
+        let mut rng = SplitMix64::new(7);
+        // 20 mm: d/10 lies above Dmin (1.2 mm), so t10 is seen among the fragments.
+        let parent = 0.02;
+        let v0 = sphere_volume_m3(parent);
+        let (mut finer_m3, mut total_m3) = (0.0, 0.0);
+        for _ in 0..400 {
+            let p = progeny(parent, 0.2, P.d_min_m, || rng.next_f64());
+            let inserted: f64 = p.diameters_m.iter().map(|&d| sphere_volume_m3(d)).sum();
+            // Every event balances to round-off.
+            assert!(((inserted + p.fines_volume_m3) / v0 - 1.0).abs() < 1e-12);
+            assert!(p.diameters_m.iter().all(|&d| d >= P.d_min_m && d <= parent));
+            finer_m3 += p.fines_volume_m3
+                + p.diameters_m
+                    .iter()
+                    .filter(|&&d| d < 0.1 * parent)
+                    .map(|&d| sphere_volume_m3(d))
+                    .sum::<f64>();
+            total_m3 += v0;
+        }
+        // The mass finer than d/10 over 400 events: t10 = 0.2 to 0.01 (measured 0.2013).
+        let t10 = finer_m3 / total_m3;
+        assert!((t10 - 0.2).abs() < 0.01, "t10 of the progeny {t10}");
+        // A parent below Dmin goes to the ledger whole.
+        let p = progeny(0.001, 0.2, P.d_min_m, || 0.5);
+        assert!(p.diameters_m.is_empty() && p.fines_volume_m3 == sphere_volume_m3(0.001));
     }
 
     #[test]
