@@ -83,6 +83,9 @@ enum Command {
         /// the prediction with it.
         #[arg(long, value_name = "PERCENT")]
         fit_passing: Option<f64>,
+        /// The feed's Blaine area, cm²/g: prints the product's, scaled by their surfaces.
+        #[arg(long, value_name = "CM2_PER_G")]
+        feed_blaine: Option<f64>,
     },
     /// Benchmarks.
     Bench {
@@ -207,7 +210,8 @@ fn dispatch(cli: Cli) -> Result<()> {
             feed,
             s1e,
             fit_passing,
-        } => pbm_command(&summary, &feed, s1e, fit_passing),
+            feed_blaine,
+        } => pbm_command(&summary, &feed, s1e, fit_passing, feed_blaine),
         Command::Bench { which } => match which {
             Bench::DenseBed {
                 peer,
@@ -440,6 +444,7 @@ fn pbm_command(
     feed: &Path,
     s1e: Option<f64>,
     fit_passing: Option<f64>,
+    feed_blaine: Option<f64>,
 ) -> Result<()> {
     use hpgr_bridge::pbm;
     let machine = pbm::read_machine_summary(summary)?;
@@ -453,9 +458,16 @@ fn pbm_command(
         println!("fitted s1E = {s1:.4} t/kWh (product {target} % passing 45 µm)\n");
         settings.selection.s1_t_per_kwh = s1;
     }
-    print!(
-        "{}",
-        pbm::predict(&machine, &feed, &settings)?.table_markdown()
-    );
+    let prediction = pbm::predict(&machine, &feed, &settings)?;
+    if let Some(blaine) = feed_blaine {
+        if !(blaine.is_finite() && blaine > 0.0) {
+            bail!("--feed-blaine must be > 0, got {blaine}");
+        }
+        println!(
+            "Blaine area: feed {blaine:.0} cm²/g, product {:.0} cm²/g\n",
+            prediction.blaine_cm2_per_g(blaine)
+        );
+    }
+    print!("{}", prediction.table_markdown());
     Ok(())
 }

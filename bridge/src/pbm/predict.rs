@@ -133,6 +133,14 @@ impl Prediction {
         100.0 * self.classes.passing(&self.product.product, x_mm)
     }
 
+    /// The product's Blaine area from the feed's, `feed_blaine_cm2_per_g`, scaled by the ratio
+    /// of their surfaces from the size distributions (density and the Blaine-to-sieve factor
+    /// cancel in the ratio), cm²/g.
+    pub fn blaine_cm2_per_g(&self, feed_blaine_cm2_per_g: f64) -> f64 {
+        feed_blaine_cm2_per_g * self.classes.relative_surface_per_mm(&self.product.product)
+            / self.classes.relative_surface_per_mm(&self.feed)
+    }
+
     /// The result in Markdown: the totals, then each section with flow.
     pub fn table_markdown(&self) -> String {
         let mut s = String::new();
@@ -209,6 +217,8 @@ mod tests {
         assert!((p.passing_percent(FINENESS_SIZE_MM) - want).abs() < 1e-9);
         assert!(want > 100.0 * classes.passing(&fractions, FINENESS_SIZE_MM));
         assert!(p.table_markdown().contains("| product |"));
+        // Finer than the feed: more surface, a larger Blaine area.
+        assert!(p.blaine_cm2_per_g(450.0) > 450.0);
         // Fitting s1E to the fineness it gives returns it.
         let target = p.passing_percent(FINENESS_SIZE_MM);
         let s1 = fit_s1e(&summary, &feed, &PbmSettings::default(), target).unwrap();

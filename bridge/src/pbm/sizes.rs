@@ -77,6 +77,20 @@ impl SizeClasses {
         (i < self.sieves_mm.len()).then(|| (self.upper_mm(i) * self.lower_mm(i)).sqrt())
     }
 
+    /// The surface per unit volume of the distribution `fractions` (one per class), relative
+    /// to spheres of each class's mean size: Σ w_i / x̄_i, 1/mm; the pan's particles are taken
+    /// to be half its upper bound (assumed: the pan holds little once the sieves go fine).
+    pub fn relative_surface_per_mm(&self, fractions: &[f64]) -> f64 {
+        fractions
+            .iter()
+            .enumerate()
+            .map(|(i, w)| {
+                let x = self.mean_mm(i).unwrap_or(0.5 * self.upper_mm(i));
+                w / x
+            })
+            .sum()
+    }
+
     /// The mass fraction passing `x_mm` of the distribution `fractions` (one per class), log-linear
     /// between the sieves; in the pan, linear in x down to 0 at x = 0.
     pub fn passing(&self, fractions: &[f64], x_mm: f64) -> f64 {
@@ -121,6 +135,9 @@ mod tests {
         assert!((c.passing(&w, 0.5) - 0.2).abs() < 1e-15);
         // Log-linear: half way between 2 and 4 mm in ln x.
         assert!((c.passing(&w, 8f64.sqrt()) - 0.8).abs() < 1e-12);
+        // Σ w/x̄ with the pan at half its upper bound.
+        let surface = 0.1 / 32f64.sqrt() + 0.2 / 8f64.sqrt() + 0.3 / 2f64.sqrt() + 0.4 / 0.5;
+        assert!((c.relative_surface_per_mm(&w) - surface).abs() < 1e-12);
         assert!(SizeClasses::new(8.0, vec![4.0, 4.0]).is_err());
         assert!(SizeClasses::new(8.0, vec![]).is_err());
     }
