@@ -652,6 +652,8 @@ pub fn expand(
             }
             w
         };
+        // Spring-loaded plates: the hinge height and the hinge (its axis set per side), checked
+        // once.
         let spring = match (&c.cheek_plate_spring, c.kind) {
             (Some(_), ConfinementKind::Flanges) => {
                 return err(
@@ -659,37 +661,57 @@ pub fn expand(
                     "spring-loaded cheek plates need kind = \"cheek_plates\"",
                 )
             }
-            (s, _) => s.as_ref(),
+            (None, _) => None,
+            (Some(sp), _) => {
+                let key = |field: &str| format!("confinement.cheek_plate_spring.{field}");
+                let z_hinge = positive(&key("hinge_above_gap_mm"), sp.hinge_above_gap_mm)? * mm;
+                if z_hinge >= z_top {
+                    return err(
+                        &key("hinge_above_gap_mm"),
+                        format!(
+                            "the hinge must be below the chute's top, {:.0} mm above the gap",
+                            z_top / mm
+                        ),
+                    );
+                }
+                let plate_height_m = z_hinge - z_low;
+                let max_opening_m = positive(&key("max_opening_mm"), sp.max_opening_mm)? * mm;
+                let plate_mass_kg = positive(&key("plate_mass_kg"), sp.plate_mass_kg)?;
+                let hinge = HingeEntry {
+                    body: String::new(),
+                    axis: [0.0; 3],
+                    inertia_kg_m2: plate_mass_kg * plate_height_m * plate_height_m / 3.0,
+                    preload_torque_n_m: non_negative(
+                        &key("preload_torque_n_m"),
+                        sp.preload_torque_n_m,
+                    )?,
+                    stiffness_n_m_per_rad: non_negative(
+                        &key("stiffness_n_m_per_rad"),
+                        sp.stiffness_n_m_per_rad,
+                    )?,
+                    damping_n_m_s_per_rad: non_negative(
+                        &key("damping_n_m_s_per_rad"),
+                        sp.damping_n_m_s_per_rad,
+                    )?,
+                    min_angle_deg: 0.0,
+                    max_angle_deg: (max_opening_m / z_hinge).atan().to_degrees(),
+                };
+                Some((z_hinge, hinge))
+            }
         };
         for ((side, y), body) in [("ds", -side_y), ("nds", side_y)]
             .into_iter()
             .zip(CHEEK_PLATE_BODIES)
         {
-            let Some(sp) = spring else {
-                out.walls.push(side_wall(
-                    format!("{label}_{side}"),
-                    crate::scene::FRAME_BODY,
-                    [0.0; 3],
-                    y,
-                    z_low,
-                    z_top,
-                ));
+            let fixed_wall = |name: String, z_lo, z_hi| {
+                side_wall(name, crate::scene::FRAME_BODY, [0.0; 3], y, z_lo, z_hi)
+            };
+            let Some((z_hinge, hinge)) = &spring else {
+                out.walls
+                    .push(fixed_wall(format!("{label}_{side}"), z_low, z_top));
                 continue;
             };
-            let key = |field: &str| format!("confinement.cheek_plate_spring.{field}");
-            let z_hinge = positive(&key("hinge_above_gap_mm"), sp.hinge_above_gap_mm)? * mm;
-            if z_hinge >= z_top {
-                return err(
-                    &key("hinge_above_gap_mm"),
-                    format!(
-                        "the hinge must be below the chute's top, {:.0} mm above the gap",
-                        z_top / mm
-                    ),
-                );
-            }
-            let plate_height_m = z_hinge - z_low;
-            let max_opening_m = positive(&key("max_opening_mm"), sp.max_opening_mm)? * mm;
-            let origin = [0.0, y, z_hinge];
+            let origin = [0.0, y, *z_hinge];
             out.bodies.push(BodyEntry {
                 name: body.into(),
                 position_m: origin,
@@ -700,36 +722,15 @@ pub fn expand(
                 angular_velocity_rad_per_s: [0.0; 3],
             });
             out.walls
-                .push(side_wall(body.into(), body, origin, y, z_low, z_hinge));
-            out.walls.push(side_wall(
-                format!("hopper_end_{side}"),
-                crate::scene::FRAME_BODY,
-                [0.0; 3],
-                y,
-                z_hinge,
-                z_top,
-            ));
-            let plate_mass_kg = positive(&key("plate_mass_kg"), sp.plate_mass_kg)?;
+                .push(side_wall(body.into(), body, origin, y, z_low, *z_hinge));
+            out.walls
+                .push(fixed_wall(format!("hopper_end_{side}"), *z_hinge, z_top));
             out.hinges.push(HingeEntry {
                 body: body.into(),
                 // Opening (positive) swings the plate's foot away from the roll end: −y on the
                 // DS, +y on the NDS.
                 axis: [y.signum(), 0.0, 0.0],
-                inertia_kg_m2: plate_mass_kg * plate_height_m * plate_height_m / 3.0,
-                preload_torque_n_m: non_negative(
-                    &key("preload_torque_n_m"),
-                    sp.preload_torque_n_m,
-                )?,
-                stiffness_n_m_per_rad: non_negative(
-                    &key("stiffness_n_m_per_rad"),
-                    sp.stiffness_n_m_per_rad,
-                )?,
-                damping_n_m_s_per_rad: non_negative(
-                    &key("damping_n_m_s_per_rad"),
-                    sp.damping_n_m_s_per_rad,
-                )?,
-                min_angle_deg: 0.0,
-                max_angle_deg: (max_opening_m / z_hinge).atan().to_degrees(),
+                ..hinge.clone()
             });
         }
         if flanges {
