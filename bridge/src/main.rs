@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use hpgr_bridge::bench::{coupling, dense_bed, scaling};
+use hpgr_bridge::bench::{breakage_cost, coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
 use hpgr_bridge::record::RunMetadata;
@@ -106,6 +106,16 @@ enum Bench {
         steps: u64,
         /// Runs of each kind (medians are reported).
         #[arg(long, default_value_t = 1)]
+        repeats: usize,
+    },
+    /// Cost of the breakage model per particle-step: the dense bed with breakage off and on,
+    /// one thread, interleaved.
+    BreakageCost {
+        /// Steps per run.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Pairs of runs (medians are reported).
+        #[arg(long, default_value_t = 3)]
         repeats: usize,
     },
     /// Cost of the co-simulation (master, MBD unit, recording) beside the DEM's on a coupled
@@ -219,6 +229,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 repeats,
             } => dense_bed::run_cli(peer, steps, repeats),
             Bench::Exchange { round_trips } => exchange_command(round_trips),
+            Bench::BreakageCost { steps, repeats } => breakage_cost::run_cli(steps, repeats),
             Bench::Coupling {
                 tiles,
                 steps,

@@ -72,6 +72,7 @@ fn summary() -> MachineSummary {
         fed_kg: 10.0,
         discharged_kg: 7.0,
         held_kg: 3.0,
+        ..MachineSummary::default()
     }
 }
 

@@ -18,6 +18,7 @@ pub mod particles;
 pub mod profile;
 pub mod region;
 pub mod region_acceleration;
+pub mod replacement;
 pub mod rng;
 pub mod solver;
 pub mod timestep;
@@ -35,6 +36,7 @@ pub use particles::{NewParticle, ParticleSet};
 pub use profile::ForceProfileSpec;
 pub use region::Region;
 pub use region_acceleration::RegionAcceleration;
+pub use replacement::{BreakageSpec, BreakageState, FinesRecord};
 pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};
 pub use wall::WallShape;
 

@@ -74,6 +74,10 @@ pub struct PairLaw {
     pub friction: f64,
     /// Rolling friction coefficient μr.
     pub rolling_friction: f64,
+    /// Share of a contact's elastic energy that the first body stores (the Tavares model's
+    /// stressing energy, PHYSICS.md §4): k_b/(k_a + k_b) with k = E/(1 − ν²), so the softer body
+    /// takes the larger share.
+    pub stressing_share: f64,
 }
 
 impl PairLaw {
@@ -86,7 +90,9 @@ impl PairLaw {
             + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.youngs_modulus_pa;
         let e_star_pa = 1.0 / inv_e_star;
         let g_star_pa = 1.0 / inv_g_star;
+        let stiffness = |m: &Material| m.youngs_modulus_pa / (1.0 - m.poisson_ratio.powi(2));
         Self {
+            stressing_share: stiffness(b) / (stiffness(a) + stiffness(b)),
             e_star_pa,
             g_star_pa,
             damping_factor: -2.0 * (5.0f64 / 6.0).sqrt() * damping_beta(c.restitution),

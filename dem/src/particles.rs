@@ -44,6 +44,19 @@ pub struct ParticleSet {
     pub force_n: Vec<DVec3>,
     /// Total torque of the last force evaluation, N·m.
     pub torque_nm: Vec<DVec3>,
+    /// Specific fracture energy Em of the Tavares model, lowered by damage, J/kg; infinite for a
+    /// particle that does not break (another material, below the smallest breakable size, or
+    /// breakage off).
+    pub fracture_energy_j_per_kg: Vec<f64>,
+    /// Peak specific stressing energy of the current stressing event, J/kg (zero between events).
+    pub stressing_peak_j_per_kg: Vec<f64>,
+    /// Radius of the particle's mass at its density, m: a fragment inserted smaller (so that its
+    /// overlaps store no more energy than its event released) grows back towards it; equal to
+    /// `radius_m` for every other particle.
+    pub full_radius_m: Vec<f64>,
+    /// Elastic energy a shrunk fragment's growth may still add to its contacts, J (its mass
+    /// share of what the parent's contacts held, less what it started with; zero for others).
+    pub growth_budget_j: Vec<f64>,
     /// Id given to the next inserted particle.
     pub next_id: u64,
 }
@@ -76,6 +89,10 @@ impl ParticleSet {
         self.spin_rad_s.push(p.spin_rad_s);
         self.force_n.push(DVec3::ZERO);
         self.torque_nm.push(DVec3::ZERO);
+        self.fracture_energy_j_per_kg.push(f64::INFINITY);
+        self.stressing_peak_j_per_kg.push(0.0);
+        self.full_radius_m.push(p.radius_m);
+        self.growth_budget_j.push(0.0);
         id
     }
 
@@ -105,6 +122,10 @@ impl ParticleSet {
         gather(&mut self.spin_rad_s, new_to_old);
         gather(&mut self.force_n, new_to_old);
         gather(&mut self.torque_nm, new_to_old);
+        gather(&mut self.fracture_energy_j_per_kg, new_to_old);
+        gather(&mut self.stressing_peak_j_per_kg, new_to_old);
+        gather(&mut self.full_radius_m, new_to_old);
+        gather(&mut self.growth_budget_j, new_to_old);
     }
 
     /// Total kinetic energy (translation and rotation), J.

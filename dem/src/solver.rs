@@ -24,6 +24,10 @@ use crate::outlet::{OutletSpec, OutletState, OUTLET_INTERVAL_STEPS};
 use crate::particles::{NewParticle, ParticleSet};
 use crate::profile::ForceProfileSpec;
 use crate::region_acceleration::RegionAcceleration;
+use crate::replacement::{
+    self, BreakageSpec, BreakageState, FinesRecord, FRAGMENT_SHRINK_FACTORS, GROWTH_CHECK_STEPS,
+    GROWTH_PER_CHECK,
+};
 use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
 use crate::wall::WallShape;
 use crate::DemError;
@@ -87,6 +91,8 @@ pub struct DemState {
     pub time_s: f64,
     /// Sub-steps done.
     pub step: u64,
+    /// The time step now, s: the scene's, or less once breakage made smaller particles.
+    pub dt_s: f64,
     /// The particles.
     pub particles: ParticleSet,
     /// Body states at `time_s`.
@@ -101,12 +107,16 @@ pub struct DemState {
     build_bodies: Vec<BodyState>,
     /// Current slot → slot at the last build, after insertions or deletions since it.
     slot_map: Option<Vec<u32>>,
+    /// Largest growth of a fragment's radius since the last build, m.
+    growth_since_build_m: f64,
     /// The first force evaluation (before the first kick) has been done.
     forces_computed: bool,
     /// State of each factory, in the order added.
     factories: Vec<FactoryState>,
     /// State of each outlet, in the order added.
     outlets: Vec<OutletState>,
+    /// Breakage counters, generator and ledger (none without breakage).
+    breakage: Option<BreakageState>,
 }
 
 /// Per-body mean wrench over an `advance`, and what else happened in it.
@@ -148,6 +158,10 @@ struct Scratch {
     bodies_now: Vec<BodyState>,
     /// `bodies_now` prepared for the contact loop.
     frames_now: Vec<BodyFrame>,
+    /// Stressing energy of each particle in the last force evaluation (breakage only), J.
+    stressing_j: Vec<f64>,
+    /// Partner sides of the crossing pairs' stressing energies (breakage only), J.
+    partner_stressing_j: Vec<f64>,
 }
 
 /// The DEM solver of one scene.
@@ -166,6 +180,51 @@ pub struct Dem {
     force_profile: Option<ForceProfile>,
     /// An extra acceleration of the particles inside a region (none: gravity alone).
     region_acceleration: Option<RegionAcceleration>,
+    /// The Tavares breakage model, when on.
+    breakage: Option<Breakage>,
+}
+
+/// The breakage model's fixed settings.
+struct Breakage {
+    spec: BreakageSpec,
+    /// The scene's dt as a fraction of the Rayleigh time of its smallest particle: the time step
+    /// keeps it as smaller fragments appear.
+    rayleigh_fraction: f64,
+}
+
+/// The sub-steps of one `advance`: from `first_step` on, equal steps of `dt_s` from `start_s`
+/// (the time into the interval) up to `end_step`.
+#[derive(Clone, Copy, Debug)]
+struct StepPlan {
+    first_step: u64,
+    start_s: f64,
+    dt_s: f64,
+    end_step: u64,
+}
+
+impl StepPlan {
+    /// Time into the interval at the end of sub-step `k`, s.
+    fn elapsed_after_s(&self, k: u64) -> f64 {
+        self.start_s + (k - self.first_step + 1) as f64 * self.dt_s
+    }
+
+    /// The plan from sub-step `k` on (the steps before it done): the rest of the interval
+    /// `h_s` in equal steps of at most `max_dt_s`.
+    fn recut(&self, k: u64, h_s: f64, max_dt_s: f64) -> Self {
+        let start_s = if k == 0 {
+            0.0
+        } else {
+            self.elapsed_after_s(k - 1)
+        };
+        let rest_s = h_s - start_s;
+        let steps = ((rest_s / max_dt_s) * (1.0 - 1e-12)).ceil().max(1.0);
+        Self {
+            first_step: k,
+            start_s,
+            dt_s: rest_s / steps,
+            end_step: k + steps as u64,
+        }
+    }
 }
 
 /// A force profile's settings and, per body, its weight (zero for bodies that do not count).
@@ -236,6 +295,7 @@ impl Dem {
                 RollingModel::None
             },
             periodic: config.periodic.is_some(),
+            breakage: false,
         };
         let states: Vec<BodyState> = bodies.iter().map(|b| b.state).collect();
         Ok(Self {
@@ -246,6 +306,7 @@ impl Dem {
             body_names: bodies.into_iter().map(|b| b.name).collect(),
             motions: vec![None; states.len()],
             state: DemState {
+                dt_s: config.dt_s,
                 bodies: states.clone(),
                 build_bodies: states,
                 ..DemState::default()
@@ -256,6 +317,7 @@ impl Dem {
             outlet_specs: Vec::new(),
             force_profile: None,
             region_acceleration: None,
+            breakage: None,
         })
     }
 
@@ -344,7 +406,85 @@ impl Dem {
         // Its first half kick uses its weight: a new particle touches nothing yet.
         let i = s.particles.len() - 1;
         s.particles.force_n[i] = s.particles.mass_kg[i] * self.config.gravity_m_s2;
+        if let (Some(b), Some(bs)) = (&self.breakage, &mut s.breakage) {
+            if p.material == b.spec.material {
+                s.particles.fracture_energy_j_per_kg[i] = replacement::draw_fracture_energy(
+                    &b.spec.parameters,
+                    2.0 * p.radius_m,
+                    &mut bs.rng,
+                );
+            }
+        }
         Ok(id)
+    }
+
+    /// Turns the Tavares breakage model on (PHYSICS.md §4) for the particles of
+    /// `spec.material`, present and future. Call it after the factories are added: the time
+    /// step then keeps the scene's fraction of the Rayleigh time of the smallest particle as
+    /// fragments appear.
+    pub fn enable_breakage(&mut self, spec: BreakageSpec) -> Result<(), DemError> {
+        spec.parameters.validate()?;
+        if spec.material as usize >= self.materials.len() {
+            return Err(DemError::InvalidInput(format!(
+                "breakage: material index {} does not exist",
+                spec.material
+            )));
+        }
+        if self.breakage.is_some() {
+            return Err(DemError::InvalidInput("breakage is already on".into()));
+        }
+        let t_r = self.rayleigh_time_s();
+        if !t_r.is_finite() {
+            return Err(DemError::InvalidInput(
+                "breakage: add the particles or factories first (the time step follows the \
+                 smallest particle)"
+                    .into(),
+            ));
+        }
+        self.breakage = Some(Breakage {
+            spec,
+            rayleigh_fraction: self.config.dt_s / t_r,
+        });
+        let mut state = BreakageState::new(spec.seed);
+        let p = &mut self.state.particles;
+        for i in 0..p.len() {
+            if p.material[i] == spec.material {
+                p.fracture_energy_j_per_kg[i] = replacement::draw_fracture_energy(
+                    &spec.parameters,
+                    2.0 * p.radius_m[i],
+                    &mut state.rng,
+                );
+            }
+        }
+        self.state.breakage = Some(state);
+        self.features.breakage = true;
+        self.forces = select_kernel(&self.features);
+        Ok(())
+    }
+
+    /// The breakage settings, when breakage is on.
+    pub fn breakage(&self) -> Option<&BreakageSpec> {
+        self.breakage.as_ref().map(|b| &b.spec)
+    }
+
+    /// Breakage counters so far (none without breakage).
+    pub fn breakage_state(&self) -> Option<&BreakageState> {
+        self.state.breakage.as_ref()
+    }
+
+    /// Takes the fines-ledger records of the events since the last call (the caller keeps
+    /// them: a snapshot taken later no longer holds them).
+    pub fn take_fines_records(&mut self) -> Vec<FinesRecord> {
+        self.state
+            .breakage
+            .as_mut()
+            .map(|b| std::mem::take(&mut b.records))
+            .unwrap_or_default()
+    }
+
+    /// The time step now, s (the scene's, or less once breakage made smaller particles).
+    pub fn dt_s(&self) -> f64 {
+        self.state.dt_s
     }
 
     /// Removes the particles for which `remove(slot)` is true; returns how many and their mass, kg.
@@ -394,12 +534,12 @@ impl Dem {
     /// beyond [`WARN_FRACTION`].
     pub fn check_time_step(&self) -> Result<Option<String>, DemError> {
         let t_r = self.rayleigh_time_s();
-        let fraction = self.config.dt_s / t_r;
+        let fraction = self.state.dt_s / t_r;
         if fraction > MAX_FRACTION {
             return Err(DemError::TimeStep(format!(
                 "dt = {:.3e} s is {:.0} % of the Rayleigh time {:.3e} s of the smallest particle \
                  (at most {:.0} % is allowed, 10–40 % is usual)",
-                self.config.dt_s,
+                self.state.dt_s,
                 fraction * 100.0,
                 t_r,
                 MAX_FRACTION * 100.0
@@ -408,7 +548,7 @@ impl Dem {
         if fraction > WARN_FRACTION {
             return Ok(Some(format!(
                 "dt = {:.3e} s is {:.0} % of the Rayleigh time {:.3e} s (10–40 % is usual)",
-                self.config.dt_s,
+                self.state.dt_s,
                 fraction * 100.0,
                 t_r
             )));
@@ -458,17 +598,33 @@ impl Dem {
         Ok(())
     }
 
-    /// Advances by `h_s`, a whole number of time steps. Returns each body's impulse-averaged
-    /// wrench over the interval.
+    /// Advances by `h_s`, a whole number of the scene's time steps. Returns each body's
+    /// impulse-averaged wrench over the interval.
+    ///
+    /// With breakage the interval is cut into equal steps no longer than the time step the
+    /// smallest particle present allows, and cut again for the rest of the interval when an
+    /// event makes a smaller fragment.
     pub fn advance(&mut self, h_s: f64) -> Result<StepReport, DemError> {
-        let dt = self.config.dt_s;
-        let substeps = (h_s / dt).round();
-        if substeps.is_nan() || substeps < 1.0 || (substeps * dt - h_s).abs() > 1e-9 * h_s {
+        let scene_dt = self.config.dt_s;
+        let scene_steps = (h_s / scene_dt).round();
+        if scene_steps.is_nan()
+            || scene_steps < 1.0
+            || (scene_steps * scene_dt - h_s).abs() > 1e-9 * h_s
+        {
             return Err(DemError::InvalidInput(format!(
-                "interval {h_s} s is not a whole number of time steps of {dt} s"
+                "interval {h_s} s is not a whole number of time steps of {scene_dt} s"
             )));
         }
-        let substeps = substeps as u64;
+        let mut plan = StepPlan {
+            first_step: 0,
+            start_s: 0.0,
+            dt_s: scene_dt,
+            end_step: scene_steps as u64,
+        };
+        if self.breakage.is_some() {
+            plan = plan.recut(0, h_s, self.breakage_dt_s());
+        }
+        self.state.dt_s = plan.dt_s;
         let motions: Vec<BodyMotion> = (0..self.state.bodies.len())
             .map(|b| {
                 self.motions[b]
@@ -499,11 +655,13 @@ impl Dem {
         }
         // Displacement of a drift already done by the previous sub-step's fused force pass.
         let mut drifted_m: Option<f64> = None;
-        for k in 0..substeps {
+        let mut k = 0;
+        while k < plan.end_step {
+            let dt = plan.dt_s;
             if drifted_m.is_none() {
                 self.apply_outlets_and_factories()?;
             }
-            let elapsed = (k + 1) as f64 * dt;
+            let elapsed = plan.elapsed_after_s(k);
             self.scratch.bodies_now.clear();
             self.scratch
                 .bodies_now
@@ -517,12 +675,16 @@ impl Dem {
             }
             let body_moved_m = self.body_displacement_m();
             if self.state.slot_map.is_some()
-                || moved_m + moved_m.max(body_moved_m) > self.config.skin_m
+                || moved_m + moved_m.max(body_moved_m) + 2.0 * self.state.growth_since_build_m
+                    > self.config.skin_m
             {
                 self.rebuild();
             }
             // Fuse the next drift into this pass unless the interval ends or sources act first.
-            let fuse = k + 1 < substeps && !self.sources_due(self.state.time_s + dt);
+            // Not with breakage: an event may shorten the next step.
+            let fuse = k + 1 < plan.end_step
+                && self.breakage.is_none()
+                && !self.sources_due(self.state.time_s + dt);
             let moved_next_m = (self.forces)(
                 self,
                 if fuse {
@@ -541,7 +703,21 @@ impl Dem {
             if fuse {
                 drifted_m = Some(moved_next_m);
             }
+            k += 1;
+            if self.breakage.is_some() {
+                if self.apply_breakage()? {
+                    let target_s = self.breakage_dt_s();
+                    if target_s < plan.dt_s * (1.0 - 1e-12) && k < plan.end_step {
+                        plan = plan.recut(k, h_s, target_s);
+                        self.state.dt_s = plan.dt_s;
+                    }
+                }
+                if self.state.step % GROWTH_CHECK_STEPS == 0 {
+                    self.grow_fragments();
+                }
+            }
         }
+        let substeps = plan.end_step;
         for w in &mut impulse {
             *w = Wrench {
                 force_n: w.force_n / h_s,
@@ -559,13 +735,20 @@ impl Dem {
         })
     }
 
+    /// The time step the smallest particle present allows with breakage on, s: the scene's
+    /// fraction of its Rayleigh time, at most the scene's dt.
+    fn breakage_dt_s(&self) -> f64 {
+        let fraction = self.breakage.as_ref().map_or(1.0, |b| b.rayleigh_fraction);
+        (fraction * self.rayleigh_time_s()).min(self.config.dt_s)
+    }
+
     fn non_finite_error(&self) -> DemError {
         let p = &self.state.particles;
         let bad =
             (0..p.len()).find(|&i| !(p.position_m[i].is_finite() && p.velocity_m_s[i].is_finite()));
         DemError::NonFinite {
             step: self.state.step + 1,
-            time_s: self.state.time_s + self.config.dt_s,
+            time_s: self.state.time_s + self.state.dt_s,
             particle_id: bad.map(|i| p.id[i]),
         }
     }
@@ -573,7 +756,7 @@ impl Dem {
     /// First half kick and drift; returns the largest displacement since the last build, m
     /// (NaN when a particle state is not finite).
     fn kick_and_drift(&mut self) -> f64 {
-        let dt = self.config.dt_s;
+        let dt = self.state.dt_s;
         let half = 0.5 * dt;
         let p = &mut self.state.particles;
         self.scratch
@@ -652,6 +835,7 @@ impl Dem {
 
     /// Rebuilds the grid, the pair list and the wall candidates, carrying the contact history.
     fn rebuild(&mut self) {
+        self.state.growth_since_build_m = 0.0;
         let skin = self.config.skin_m;
         let periodic = self.config.periodic;
         let s = &mut self.state;
@@ -773,7 +957,322 @@ impl Dem {
     }
 }
 
-/// Factories and outlets.
+/// Breakage: the verdicts after a force evaluation, the replacement of broken particles and the
+/// fragments' relaxation (see [`crate::replacement`]).
+impl Dem {
+    /// Judges every breakable particle by the stressing energy of the last force evaluation:
+    /// damages those whose stressing event ended and replaces those that break by their
+    /// progeny. Returns true when a particle broke.
+    fn apply_breakage(&mut self) -> Result<bool, DemError> {
+        let Some(b) = &self.breakage else {
+            return Ok(false);
+        };
+        let spec = b.spec;
+        let params = spec.parameters;
+        let Some(bs) = self.state.breakage.as_mut() else {
+            return Ok(false);
+        };
+        let p = &mut self.state.particles;
+        let stressing = &self.scratch.stressing_j;
+        let mut parents: Vec<(usize, f64)> = Vec::new();
+        for i in 0..p.len() {
+            if p.material[i] != spec.material || !p.fracture_energy_j_per_kg[i].is_finite() {
+                continue;
+            }
+            let e = stressing[i] * p.inv_mass_per_kg[i];
+            let mut damaged = false;
+            if replacement::verdict(
+                &params,
+                e,
+                &mut p.fracture_energy_j_per_kg[i],
+                &mut p.stressing_peak_j_per_kg[i],
+                &mut damaged,
+            ) {
+                parents.push((i, e));
+            }
+            bs.damage_events += damaged as u64;
+        }
+        if parents.is_empty() {
+            return Ok(false);
+        }
+        let density = self.materials.materials()[spec.material as usize].density_kg_m3;
+        let mut is_parent = vec![false; p.len()];
+        for &(i, _) in &parents {
+            is_parent[i] = true;
+        }
+        // Parents already replaced in this pass: their fragments stand for them.
+        let mut replaced = vec![false; p.len()];
+        let mut fragments: Vec<Fragment> = Vec::new();
+        for &(i, e) in &parents {
+            let (x, r, v, w) = (
+                p.position_m[i],
+                p.radius_m[i],
+                p.velocity_m_s[i],
+                p.spin_rad_s[i],
+            );
+            // Sizes from the parent's mass (a shrunk fragment breaks by its full size), places
+            // inside its sphere as it is now.
+            let d = 2.0 * p.full_radius_m[i];
+            let t10 = params.t10(e, d);
+            let progeny = crate::breakage::progeny(d, t10, params.d_min_m, || bs.rng.next_f64());
+            let mut full_radii: Vec<f64> = progeny.diameters_m.iter().map(|d| 0.5 * d).collect();
+            full_radii.sort_by(|a, b| b.total_cmp(a));
+            let place_radii: Vec<f64> = full_radii.iter().map(|rk| rk * r / (0.5 * d)).collect();
+            let centres = replacement::place_in_parent(r, &place_radii, &mut bs.rng);
+            // What the parent's contacts held is what the event releases: the fragments start
+            // with no more, shrunk as far as that needs.
+            let neighbours: Vec<usize> = (0..p.len())
+                .filter(|&j| {
+                    j != i && !replaced[j] && (p.position_m[j] - x).length() < r + p.radius_m[j]
+                })
+                .collect();
+            let wall_list = &self.state.wall_list;
+            let candidate_walls =
+                &wall_list.wall[wall_list.offsets[i] as usize..wall_list.offsets[i + 1] as usize];
+            let contacts = Contacts {
+                neighbours: &neighbours,
+                particles: p,
+                laws: &self.materials,
+                candidate_walls,
+                walls: &self.walls,
+                frames: &self.scratch.frames_now,
+            };
+            let placed: Vec<NewParticle> = fragments.iter().map(|f| f.particle).collect();
+            let sphere = |radius_m: f64, position_m: DVec3| NewParticle {
+                radius_m,
+                material: spec.material,
+                position_m,
+                velocity_m_s: v,
+                spin_rad_s: w,
+            };
+            let budget_j = contacts.energy_j(&sphere(r, x), &placed);
+            let mut best: Option<(f64, f64)> = None;
+            for &shrink in &FRAGMENT_SHRINK_FACTORS {
+                let trial: Vec<NewParticle> = centres
+                    .iter()
+                    .zip(&place_radii)
+                    .map(|(c, rk)| sphere(shrink * rk, x + *c))
+                    .collect();
+                let mut start_j = 0.0;
+                for (a, fa) in trial.iter().enumerate() {
+                    start_j += contacts.energy_j(fa, &placed);
+                    for fb in &trial[a + 1..] {
+                        start_j += sphere_energy_j(&self.materials, fa, fb);
+                    }
+                }
+                if best.is_none_or(|(e, _)| start_j < e) {
+                    best = Some((start_j, shrink));
+                }
+                if start_j <= budget_j {
+                    break;
+                }
+            }
+            let (start_j, shrink) = best.expect("a placement is tried");
+            if start_j > budget_j {
+                bs.over_budget_events += 1;
+                bs.excess_energy_j += start_j - budget_j;
+            }
+            let full_volume: f64 = full_radii.iter().map(|r| r * r * r).sum();
+            for ((c, &rk), &full_rk) in centres.iter().zip(&place_radii).zip(&full_radii) {
+                fragments.push(Fragment {
+                    particle: NewParticle {
+                        radius_m: shrink * rk,
+                        material: spec.material,
+                        position_m: x + *c,
+                        velocity_m_s: v + w.cross(*c),
+                        spin_rad_s: w,
+                    },
+                    full_radius_m: full_rk,
+                    fracture_energy_j_per_kg: replacement::draw_fracture_energy(
+                        &params,
+                        2.0 * full_rk,
+                        &mut bs.rng,
+                    ),
+                    growth_budget_j: (budget_j - start_j).max(0.0) * full_rk.powi(3) / full_volume,
+                });
+            }
+            replaced[i] = true;
+            let fines_mass_kg = density * progeny.fines_volume_m3;
+            bs.events += 1;
+            bs.fragments += full_radii.len() as u64;
+            bs.fines_mass_kg += fines_mass_kg;
+            bs.records.push(FinesRecord {
+                time_s: self.state.time_s,
+                position_m: x,
+                parent_diameter_m: d,
+                specific_energy_j_per_kg: e,
+                t10,
+                fines_mass_kg,
+                fragments: full_radii.len() as u32,
+            });
+        }
+        self.remove_particles(|i| is_parent[i]);
+        for f in &fragments {
+            self.add_particle(&f.particle)?;
+            let p = &mut self.state.particles;
+            let last = p.len() - 1;
+            let mass_kg = density * 4.0 / 3.0 * std::f64::consts::PI * f.full_radius_m.powi(3);
+            p.mass_kg[last] = mass_kg;
+            p.inv_mass_per_kg[last] = 1.0 / mass_kg;
+            p.inv_inertia_per_kg_m2[last] = 1.0 / (0.4 * mass_kg * f.full_radius_m.powi(2));
+            p.force_n[last] = mass_kg * self.config.gravity_m_s2;
+            p.full_radius_m[last] = f.full_radius_m;
+            p.fracture_energy_j_per_kg[last] = f.fracture_energy_j_per_kg;
+            p.growth_budget_j[last] = f.growth_budget_j;
+        }
+        // As after an insertion by a factory: the lists at once, carrying the history.
+        self.scratch.bodies_now.clone_from(&self.state.bodies);
+        self.rebuild();
+        Ok(true)
+    }
+
+    /// Grows every shrunk fragment by [`GROWTH_PER_CHECK`] of its full radius (at most to it)
+    /// when the elastic energy that adds to its contacts fits in its growth budget, which it
+    /// then draws from. Decided on the radii before the pass.
+    fn grow_fragments(&mut self) {
+        let p = &mut self.state.particles;
+        let shrunk = |i: usize| p.radius_m[i] < p.full_radius_m[i];
+        if !(0..p.len()).any(shrunk) {
+            return;
+        }
+        let grown_m: Vec<f64> = (0..p.len())
+            .map(|i| {
+                (p.radius_m[i] + GROWTH_PER_CHECK * p.full_radius_m[i]).min(p.full_radius_m[i])
+            })
+            .collect();
+        let mut added_j = vec![0.0; p.len()];
+        let pairs = &self.state.pairs;
+        let laws = &self.materials;
+        for i in 0..p.len() {
+            for k in pairs.offsets[i] as usize..pairs.offsets[i + 1] as usize {
+                let j = pairs.partner[k] as usize;
+                if !(shrunk(i) || shrunk(j)) {
+                    continue;
+                }
+                let mut d = p.position_m[i] - p.position_m[j];
+                if let Some(pb) = self.config.periodic {
+                    d = pb.minimum_image(d);
+                }
+                let dist = d.length();
+                let e_star = laws.law(p.material[i], p.material[j]).e_star_pa;
+                let energy = |ri: f64, rj: f64| {
+                    replacement::hertz_energy_j(e_star, ri * rj / (ri + rj), ri + rj - dist)
+                };
+                let now_j = energy(p.radius_m[i], p.radius_m[j]);
+                if shrunk(i) {
+                    added_j[i] += energy(grown_m[i], p.radius_m[j]) - now_j;
+                }
+                if shrunk(j) {
+                    added_j[j] += energy(p.radius_m[i], grown_m[j]) - now_j;
+                }
+            }
+        }
+        let list = &self.state.wall_list;
+        let frames = &self.scratch.frames_now;
+        let mut touches = crate::wall::Touches::new();
+        for i in (0..p.len()).filter(|&i| shrunk(i)) {
+            for &w in &list.wall[list.offsets[i] as usize..list.offsets[i + 1] as usize] {
+                let wall = &self.walls[w as usize];
+                let Some(frame) = frames.get(wall.body) else {
+                    continue;
+                };
+                let e_star = laws.law(p.material[i], wall.material).e_star_pa;
+                let local = frame.to_local(p.position_m[i]);
+                let mut energy = |r: f64| {
+                    touches.clear();
+                    wall.shape.touches(local, r, &mut touches);
+                    touches
+                        .as_slice()
+                        .iter()
+                        .map(|t| replacement::hertz_energy_j(e_star, r, t.overlap_m))
+                        .sum::<f64>()
+                };
+                added_j[i] += energy(grown_m[i]) - energy(p.radius_m[i]);
+            }
+        }
+        let bs = self.state.breakage.as_mut().expect("breakage state");
+        let mut growth_m: f64 = 0.0;
+        let was_shrunk: Vec<bool> = (0..p.len()).map(shrunk).collect();
+        for i in 0..p.len() {
+            if was_shrunk[i] && added_j[i] <= p.growth_budget_j[i] {
+                let added = added_j[i].max(0.0);
+                p.growth_budget_j[i] -= added;
+                bs.growth_energy_j += added;
+                growth_m = growth_m.max(grown_m[i] - p.radius_m[i]);
+                p.radius_m[i] = grown_m[i];
+            }
+        }
+        // The lists were built for the old radii: growth eats into the skin like motion.
+        self.state.growth_since_build_m += growth_m;
+    }
+}
+
+/// One fragment of a breakage event, before insertion.
+struct Fragment {
+    particle: NewParticle,
+    full_radius_m: f64,
+    fracture_energy_j_per_kg: f64,
+    growth_budget_j: f64,
+}
+
+/// Elastic energy of the overlap of spheres `a` and `b`, J.
+fn sphere_energy_j(laws: &MaterialTable, a: &NewParticle, b: &NewParticle) -> f64 {
+    let overlap = a.radius_m + b.radius_m - (a.position_m - b.position_m).length();
+    if overlap <= 0.0 {
+        return 0.0;
+    }
+    let r_eff = a.radius_m * b.radius_m / (a.radius_m + b.radius_m);
+    replacement::hertz_energy_j(laws.law(a.material, b.material).e_star_pa, r_eff, overlap)
+}
+
+/// What a breaking parent touches: the particles and walls its fragments can overlap.
+struct Contacts<'a> {
+    neighbours: &'a [usize],
+    particles: &'a ParticleSet,
+    laws: &'a MaterialTable,
+    candidate_walls: &'a [u32],
+    walls: &'a [Wall],
+    frames: &'a [BodyFrame],
+}
+
+impl Contacts<'_> {
+    /// Elastic energy of the overlaps of sphere `a` with the neighbours, the walls and the
+    /// spheres `placed` (fragments of the step's earlier events), J.
+    fn energy_j(&self, a: &NewParticle, placed: &[NewParticle]) -> f64 {
+        let p = self.particles;
+        let mut energy: f64 = placed
+            .iter()
+            .map(|b| sphere_energy_j(self.laws, a, b))
+            .sum();
+        for &j in self.neighbours {
+            let b = NewParticle {
+                radius_m: p.radius_m[j],
+                material: p.material[j],
+                position_m: p.position_m[j],
+                velocity_m_s: DVec3::ZERO,
+                spin_rad_s: DVec3::ZERO,
+            };
+            energy += sphere_energy_j(self.laws, a, &b);
+        }
+        let mut touches = crate::wall::Touches::new();
+        for &w in self.candidate_walls {
+            let wall = &self.walls[w as usize];
+            let Some(frame) = self.frames.get(wall.body) else {
+                continue;
+            };
+            touches.clear();
+            wall.shape
+                .touches(frame.to_local(a.position_m), a.radius_m, &mut touches);
+            let e_star = self.laws.law(a.material, wall.material).e_star_pa;
+            for t in touches.as_slice() {
+                energy += replacement::hertz_energy_j(e_star, a.radius_m, t.overlap_m);
+            }
+        }
+        energy
+    }
+}
+
+/// Factories and outlets./// Factories and outlets.
 impl Dem {
     /// Sets the extra acceleration of the particles inside a region, on top of gravity (`None`:
     /// gravity alone), e.g. an equivalent overburden pressure on a hopper column.
@@ -880,7 +1379,7 @@ impl Dem {
     fn due_sources(&self, time_s: f64, step: u64) -> (bool, bool) {
         // Half a step of tolerance so that an insertion time on a step boundary is not
         // missed by round-off in the accumulated time.
-        let now_s = time_s + 0.5 * self.config.dt_s;
+        let now_s = time_s + 0.5 * self.state.dt_s;
         let factory_due = self
             .factory_specs
             .iter()
@@ -907,7 +1406,7 @@ impl Dem {
             return Ok(());
         }
         let (factory_due, outlet_due) = self.due_sources(self.state.time_s, self.state.step);
-        let now_s = self.state.time_s + 0.5 * self.config.dt_s;
+        let now_s = self.state.time_s + 0.5 * self.state.dt_s;
         if !factory_due && !outlet_due {
             return Ok(());
         }
@@ -990,21 +1489,25 @@ fn placement_obstacles(
 
 fn select_kernel(f: &Features) -> ForcesFn {
     macro_rules! pick {
-        ($t:expr, $p:expr) => {
+        ($t:expr, $p:expr, $b:expr) => {
             match f.rolling.tag() {
-                rolling_tag::NONE => compute_forces::<$t, { rolling_tag::NONE }, $p>,
+                rolling_tag::NONE => compute_forces::<$t, { rolling_tag::NONE }, $p, $b>,
                 rolling_tag::CONSTANT_TORQUE => {
-                    compute_forces::<$t, { rolling_tag::CONSTANT_TORQUE }, $p>
+                    compute_forces::<$t, { rolling_tag::CONSTANT_TORQUE }, $p, $b>
                 }
-                _ => compute_forces::<$t, { rolling_tag::EPSD }, $p>,
+                _ => compute_forces::<$t, { rolling_tag::EPSD }, $p, $b>,
             }
         };
     }
-    match (f.tangential, f.periodic) {
-        (true, false) => pick!(true, false),
-        (true, true) => pick!(true, true),
-        (false, false) => pick!(false, false),
-        (false, true) => pick!(false, true),
+    match (f.tangential, f.periodic, f.breakage) {
+        (true, false, false) => pick!(true, false, false),
+        (true, true, false) => pick!(true, true, false),
+        (false, false, false) => pick!(false, false, false),
+        (false, true, false) => pick!(false, true, false),
+        (true, false, true) => pick!(true, false, true),
+        (true, true, true) => pick!(true, true, true),
+        (false, false, true) => pick!(false, false, true),
+        (false, true, true) => pick!(false, true, true),
     }
 }
 
@@ -1021,12 +1524,34 @@ fn split_at_ends<T>(mut data: &mut [T], ends: impl Iterator<Item = usize>) -> Ve
     out
 }
 
+/// Splits `data` like [`split_at_ends`] when `used`, else gives an empty piece per chunk (the
+/// arrays of a feature the kernel leaves out).
+fn split_if<T>(
+    used: bool,
+    data: &mut [T],
+    ends: impl Iterator<Item = usize>,
+    pieces: usize,
+) -> Vec<&mut [T]> {
+    if used {
+        split_at_ends(data, ends)
+    } else {
+        (0..pieces).map(|_| <&mut [T]>::default()).collect()
+    }
+}
+
 /// Forces and torques on every particle and the wall wrenches, by the kernel specialised for
-/// the scene's features; with `kick`, the second half kick follows.
-fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(
+/// the scene's features (with `BREAKAGE`, each particle's stressing energy too); with `kick`,
+/// the second half kick follows.
+fn compute_forces<
+    const TANGENTIAL: bool,
+    const ROLLING: u8,
+    const PERIODIC: bool,
+    const BREAKAGE: bool,
+>(
     dem: &mut Dem,
     finish: Finish,
 ) -> f64 {
+    let dt = dem.state.dt_s;
     let s = &mut dem.state;
     let p = &mut s.particles;
     let n = p.len();
@@ -1035,7 +1560,7 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let chunk_ends = || (0..n_chunks).map(|c| ((c + 1) * chunk_len).min(n));
     let settings = LoopSettings {
         laws: &dem.materials,
-        dt_s: dem.config.dt_s,
+        dt_s: dt,
         rolling_damping_ratio: dem.features.rolling.damping_ratio(),
         periodic: dem.config.periodic,
         gravity_m_s2: dem.config.gravity_m_s2,
@@ -1045,6 +1570,10 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let n_cross = s.pairs.cross_count();
     dem.scratch.partner_force_n.resize(n_cross, DVec3::ZERO);
     dem.scratch.partner_torque_nm.resize(n_cross, DVec3::ZERO);
+    if BREAKAGE {
+        dem.scratch.partner_stressing_j.resize(n_cross, 0.0);
+        dem.scratch.stressing_j.resize(n, 0.0);
+    }
     dem.scratch
         .wall_wrench
         .resize(s.wall_list.len(), Wrench::default());
@@ -1054,6 +1583,12 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     let empty_rolling = pairs.rolling_nm.is_empty();
     let mut force = split_at_ends(&mut p.force_n, chunk_ends());
     let mut torque = split_at_ends(&mut p.torque_nm, chunk_ends());
+    let mut stressing = split_if(
+        BREAKAGE,
+        &mut dem.scratch.stressing_j,
+        chunk_ends(),
+        n_chunks,
+    );
     {
         let view = &dem.scratch.kinematics;
         let mass = &p.mass_kg;
@@ -1067,6 +1602,12 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         let cross_ends = || (1..=n_chunks).map(|c| cross_offsets[c] as usize);
         let pforce = split_at_ends(&mut dem.scratch.partner_force_n, cross_ends());
         let ptorque = split_at_ends(&mut dem.scratch.partner_torque_nm, cross_ends());
+        let pstressing = split_if(
+            BREAKAGE,
+            &mut dem.scratch.partner_stressing_j,
+            cross_ends(),
+            n_chunks,
+        );
         let chunks: Vec<PairChunk> = force
             .iter_mut()
             .zip(torque.iter_mut())
@@ -1074,21 +1615,27 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             .zip(rolling)
             .zip(pforce)
             .zip(ptorque)
+            .zip(stressing.iter_mut())
+            .zip(pstressing)
             .enumerate()
-            .map(|(c, (((((f, t), sh), ro), pf), pt))| PairChunk {
-                first: c * chunk_len,
-                force_n: f,
-                torque_nm: t,
-                shear_m: sh,
-                rolling_nm: ro,
-                partner_force_n: pf,
-                partner_torque_nm: pt,
-                cross_base: cross_offsets[c] as usize,
-            })
+            .map(
+                |(c, (((((((f, t), sh), ro), pf), pt), st), pst))| PairChunk {
+                    first: c * chunk_len,
+                    force_n: f,
+                    torque_nm: t,
+                    shear_m: sh,
+                    rolling_nm: ro,
+                    partner_force_n: pf,
+                    partner_torque_nm: pt,
+                    cross_base: cross_offsets[c] as usize,
+                    stressing_j: st,
+                    partner_stressing_j: pst,
+                },
+            )
             .collect();
         let (partner, cross_slot) = (&pairs.partner, &pairs.cross_slot);
         chunks.into_par_iter().for_each(|chunk| {
-            owner_pass::<TANGENTIAL, ROLLING, PERIODIC>(
+            owner_pass::<TANGENTIAL, ROLLING, PERIODIC, BREAKAGE>(
                 view, mass, &settings, offsets, partner, cross_slot, chunk,
             )
         });
@@ -1113,6 +1660,7 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     );
     let pforce = &dem.scratch.partner_force_n;
     let ptorque = &dem.scratch.partner_torque_nm;
+    let pstressing = &dem.scratch.partner_stressing_j;
     let rev_offsets = &pairs.reverse_offsets;
     let rev_slot = &pairs.reverse_slot;
     let walls = &dem.walls;
@@ -1121,7 +1669,6 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         .frames_now
         .extend(dem.scratch.bodies_now.iter().map(|b| BodyFrame::new(*b)));
     let bodies = &dem.scratch.frames_now;
-    let dt = dem.config.dt_s;
     let half = 0.5 * dt;
     let wall_candidate = &wl.wall;
     force
@@ -1133,8 +1680,9 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         .zip(kinematics)
         .zip(history)
         .zip(wrench)
+        .zip(stressing)
         .enumerate()
-        .map(|(c, (((((((f, t), x), v), w), kin), hist), wr))| {
+        .map(|(c, ((((((((f, t), x), v), w), kin), hist), wr), st))| {
             let first = c * chunk_len;
             let wall_base = wall_offsets[first] as usize;
             let mut max_sq = 0.0f64;
@@ -1142,14 +1690,18 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
                 let i = first + k;
                 let mut fi = f[k];
                 let mut ti = t[k];
+                let mut stressing_j = if BREAKAGE { st[k] } else { 0.0 };
                 for &slot in &rev_slot[rev_offsets[i] as usize..rev_offsets[i + 1] as usize] {
                     fi += pforce[slot as usize];
                     ti += ptorque[slot as usize];
+                    if BREAKAGE {
+                        stressing_j += pstressing[slot as usize];
+                    }
                 }
                 let (w0, w1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
                 if w1 > w0 {
                     // The packed data holds this step's velocities (the kick comes after).
-                    particle_walls::<TANGENTIAL, ROLLING>(
+                    particle_walls::<TANGENTIAL, ROLLING, BREAKAGE>(
                         &kin[k],
                         &settings,
                         walls,
@@ -1159,10 +1711,14 @@ fn compute_forces<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
                         &mut wr[w0 - wall_base..w1 - wall_base],
                         &mut fi,
                         &mut ti,
+                        &mut stressing_j,
                     );
                 }
                 f[k] = fi;
                 t[k] = ti;
+                if BREAKAGE {
+                    st[k] = stressing_j;
+                }
                 if finish == Finish::Nothing {
                     continue;
                 }

@@ -9,10 +9,14 @@
 //!   on the rolls along x, the mean of both rolls' share, binned by particle) from the gap to
 //!   100 mm above it and 100–200 mm above it;
 //! - the axial mass-flow profile just below the gap: Σ m (−v_z) / 0.1 m over the particles whose
-//!   centres lie in the 100 mm below the gap, per bin.
+//!   centres lie in the 100 mm below the gap, per bin;
+//! - with breakage, the product's size: that flow split by [`PRODUCT_SIEVES_M`] (each particle
+//!   by the size of its mass), plus the fines each breakage event sent to the ledger, in the bin
+//!   of the event, spread below Dmin by its progeny's power law. The ledger's fines also count in
+//!   the throughput: between the rolls for events within the roll length, else bypass.
 
 use glam::DVec3;
-use hpgr_dem::{Dem, ForceProfileSpec};
+use hpgr_dem::{Dem, FinesRecord, ForceProfileSpec};
 
 use super::generate::{
     MachineLayout, FIXED_ROLL, FLOATING_ROLL, OUTLETS_BYPASS, OUTLET_ROLLS, PROFILE_BIN_HEIGHT_M,
@@ -34,6 +38,21 @@ pub const SENSOR_FIELDS: [&str; 11] = [
 ];
 
 /// One block of sensor samples: means over `[start_s, end_s]`.
+/// The sieves of the product's size distribution, m (a √2 series from 45 µm, and Dmin).
+pub const PRODUCT_SIEVES_M: [f64; 18] = [
+    45e-6, 63e-6, 90e-6, 125e-6, 180e-6, 250e-6, 355e-6, 500e-6, 710e-6, 1.0e-3, 1.2e-3, 1.4e-3,
+    2.0e-3, 2.8e-3, 4.0e-3, 5.6e-3, 8.0e-3, 11.2e-3,
+];
+
+/// Size classes of the product: class 0 below the first sieve, class k between sieves k − 1 and
+/// k, the last above the last sieve.
+pub const PRODUCT_CLASSES: usize = PRODUCT_SIEVES_M.len() + 1;
+
+/// The product class of diameter `d_m`.
+fn product_class(d_m: f64) -> usize {
+    PRODUCT_SIEVES_M.partition_point(|&s| s <= d_m)
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct SensorBlock {
     /// Block start, s.
@@ -48,6 +67,9 @@ pub struct SensorBlock {
     pub force_profile_upper_n: Vec<f64>,
     /// Mass flow per bin just below the gap, kg/s.
     pub flow_profile_kg_per_s: Vec<f64>,
+    /// Product mass rate per bin and size class (bin-major, [`PRODUCT_CLASSES`] per bin), kg/s;
+    /// empty without breakage.
+    pub product_kg_per_s: Vec<f64>,
 }
 
 /// What one coupling step gives the sensors.
@@ -75,6 +97,7 @@ struct Sums {
     cylinder_n_s: f64,
     force_n_s: Vec<f64>,
     flow_kg: Vec<f64>,
+    product_kg: Vec<f64>,
 }
 
 /// The sensors of one machine run.
@@ -85,6 +108,10 @@ pub struct MachineSensors {
     outlets_bypass: Vec<usize>,
     block_start_s: f64,
     removed_at_block_start_kg: [f64; 2],
+    /// Fines sent to the ledger so far, between the rolls and bypass, kg.
+    fines_kg: [f64; 2],
+    /// Dmin of the breakage model (none without breakage), m.
+    d_min_m: Option<f64>,
     sums: Sums,
 }
 
@@ -122,6 +149,8 @@ impl MachineSensors {
             outlets_bypass,
             block_start_s: dem.time_s(),
             removed_at_block_start_kg: [0.0; 2],
+            fines_kg: [0.0; 2],
+            d_min_m: dem.breakage().map(|b| b.parameters.d_min_m),
             sums: Sums::default(),
             layout,
         };
@@ -144,16 +173,56 @@ impl MachineSensors {
     pub fn removed_kg(&self, dem: &Dem) -> [f64; 2] {
         let removed = dem.removed_mass_kg();
         [
-            removed[self.outlet_rolls],
-            self.outlets_bypass.iter().map(|&o| removed[o]).sum(),
+            removed[self.outlet_rolls] + self.fines_kg[0],
+            self.outlets_bypass.iter().map(|&o| removed[o]).sum::<f64>() + self.fines_kg[1],
         ]
+    }
+
+    /// Fines sent to the ledger so far, kg.
+    pub fn fines_kg(&self) -> f64 {
+        self.fines_kg[0] + self.fines_kg[1]
+    }
+
+    /// Counts the fines of breakage events (taken from the DEM after an accepted step): in the
+    /// throughput at once, and in the product of the event's bin.
+    pub fn add_fines(&mut self, records: &[FinesRecord]) {
+        let Some(d_min_m) = self.d_min_m else {
+            return;
+        };
+        let half_l = 0.5 * self.layout.length_m;
+        for r in records {
+            self.fines_kg[(r.position_m.y.abs() > half_l) as usize] += r.fines_mass_kg;
+            let Some(bin) = self.bin_of(r.position_m.y) else {
+                continue;
+            };
+            let row = &mut self.sums.product_kg[bin * PRODUCT_CLASSES..][..PRODUCT_CLASSES];
+            let mut below = 0.0;
+            for (k, &sieve) in PRODUCT_SIEVES_M.iter().enumerate() {
+                let passing = r.fines_passing(sieve, d_min_m);
+                row[k] += r.fines_mass_kg * (passing - below);
+                below = passing;
+            }
+            row[product_class(d_min_m)] += r.fines_mass_kg * (1.0 - below);
+        }
+    }
+
+    /// The profile bin of axial position `y_m`, if inside the bins.
+    fn bin_of(&self, y_m: f64) -> Option<usize> {
+        let column = ((y_m - self.layout.bins_start_m) / self.layout.bin_width_m).floor();
+        (column >= 0.0 && column < self.layout.bins as f64).then_some(column as usize)
     }
 
     fn reset_sums(&mut self) {
         let bins = self.layout.bins;
+        let product = if self.d_min_m.is_some() {
+            bins * PRODUCT_CLASSES
+        } else {
+            0
+        };
         self.sums = Sums {
             force_n_s: vec![0.0; 2 * bins],
             flow_kg: vec![0.0; bins],
+            product_kg: vec![0.0; product],
             ..Sums::default()
         };
     }
@@ -187,8 +256,12 @@ impl MachineSensors {
             }
             let column = ((x.y - start) / width).floor();
             if column >= 0.0 && column < bins as f64 {
-                s.flow_kg[column as usize] +=
-                    p.mass_kg[i] * (-p.velocity_m_s[i].z) / PROFILE_BIN_HEIGHT_M * h;
+                let flow_kg = p.mass_kg[i] * (-p.velocity_m_s[i].z) / PROFILE_BIN_HEIGHT_M * h;
+                s.flow_kg[column as usize] += flow_kg;
+                if !s.product_kg.is_empty() {
+                    let class = product_class(2.0 * p.full_radius_m[i]);
+                    s.product_kg[column as usize * PRODUCT_CLASSES + class] += flow_kg;
+                }
             }
         }
         let end_s = dem.time_s();
@@ -227,6 +300,7 @@ impl MachineSensors {
             force_profile_n: s.force_n_s[..bins].iter().map(|f| f / t).collect(),
             force_profile_upper_n: s.force_n_s[bins..].iter().map(|f| f / t).collect(),
             flow_profile_kg_per_s: s.flow_kg.iter().map(|f| f / t).collect(),
+            product_kg_per_s: s.product_kg.iter().map(|m| m / span).collect(),
         };
         self.block_start_s = end_s;
         self.removed_at_block_start_kg = removed;

@@ -8,7 +8,7 @@
 //! the summary says it is not steady. A scene may set the window's start instead.
 
 use super::generate::MachineLayout;
-use super::sensors::SensorBlock;
+use super::sensors::{SensorBlock, PRODUCT_CLASSES, PRODUCT_SIEVES_M};
 use super::summary::MachineSummary;
 
 /// Fewest blocks a detected steady window has.
@@ -155,6 +155,33 @@ pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSumma
     summary.force_profile_n = profile(|b| &b.force_profile_n);
     summary.force_profile_upper_n = profile(|b| &b.force_profile_upper_n);
     summary.flow_profile_kg_per_s = profile(|b| &b.flow_profile_kg_per_s);
+    if !window[0].product_kg_per_s.is_empty() {
+        // Mass per bin and class over the window, kg.
+        let classes = PRODUCT_CLASSES;
+        let mut kg = vec![0.0; layout.bins * classes];
+        for b in window {
+            for (acc, rate) in kg.iter_mut().zip(&b.product_kg_per_s) {
+                *acc += rate * (b.end_s - b.start_s);
+            }
+        }
+        let passing_45 = |row: &[f64]| {
+            let total: f64 = row.iter().sum();
+            (total > 0.0).then(|| 100.0 * row[0] / total)
+        };
+        summary.product_passing_45um_percent_by_bin = kg.chunks(classes).map(passing_45).collect();
+        let mut all = vec![0.0; classes];
+        for row in kg.chunks(classes) {
+            for (a, m) in all.iter_mut().zip(row) {
+                *a += m;
+            }
+        }
+        let total: f64 = all.iter().sum();
+        summary.product_sieves_mm = PRODUCT_SIEVES_M.iter().map(|s| s * 1e3).collect();
+        summary.product_passing_percent = (0..PRODUCT_SIEVES_M.len())
+            .map(|k| 100.0 * all[..=k].iter().sum::<f64>() / total.max(f64::MIN_POSITIVE))
+            .collect();
+        summary.product_passing_45um_percent = passing_45(&all);
+    }
     summary
 }
 
@@ -198,6 +225,7 @@ mod tests {
                     force_profile_n: vec![1.0, 3.0],
                     force_profile_upper_n: vec![0.0, 0.0],
                     flow_profile_kg_per_s: vec![v, v],
+                    product_kg_per_s: Vec::new(),
                 }
             })
             .collect()
@@ -238,5 +266,26 @@ mod tests {
         let s = summarise(&b, &l);
         assert!((s.steady_start_s - 0.3).abs() < 1e-12);
         assert!((s.gap_m - 0.395).abs() < 1e-9, "{}", s.gap_m);
+    }
+
+    #[test]
+    fn the_product_is_summed_over_the_window_per_bin_and_in_total() {
+        let mut b = blocks(40, |_| 1.0);
+        for block in &mut b {
+            // Bin 0: 1 kg/s finer than 45 µm, 3 kg/s in the top class; bin 1: 4 kg/s at 2–2.8 mm.
+            let mut rates = vec![0.0; 2 * PRODUCT_CLASSES];
+            rates[0] = 1.0;
+            rates[PRODUCT_CLASSES - 1] = 3.0;
+            rates[PRODUCT_CLASSES + 13] = 4.0;
+            block.product_kg_per_s = rates;
+        }
+        let s = summarise(&b, &layout());
+        assert_eq!(s.product_passing_45um_percent_by_bin.len(), 2);
+        assert!((s.product_passing_45um_percent_by_bin[0].unwrap() - 25.0).abs() < 1e-9);
+        assert_eq!(s.product_passing_45um_percent_by_bin[1], Some(0.0));
+        assert!((s.product_passing_45um_percent.unwrap() - 12.5).abs() < 1e-9);
+        // 2.8 mm is sieve 13: passing it are bin 0's fines and all of bin 1.
+        assert!((s.product_passing_percent[13] - 62.5).abs() < 1e-9);
+        assert!((s.product_passing_percent[PRODUCT_SIEVES_M.len() - 1] - 62.5).abs() < 1e-9);
     }
 }

@@ -65,13 +65,30 @@ pub struct MachineSummary {
     pub discharged_kg: f64,
     /// Mass held in the machine at the end, kg.
     pub held_kg: f64,
+    /// Mass the breakage events sent to the fines ledger over the whole run, kg (part of the
+    /// discharge: fines leave with the flow).
+    #[serde(default)]
+    pub fines_kg: f64,
+    /// Sieves of the product's size distribution, mm (empty without breakage).
+    #[serde(default)]
+    pub product_sieves_mm: Vec<f64>,
+    /// The product's cumulative % passing each sieve over the steady window (particles below the
+    /// gap and the ledger's fines).
+    #[serde(default)]
+    pub product_passing_percent: Vec<f64>,
+    /// The product's % passing 45 µm (none without breakage).
+    #[serde(default)]
+    pub product_passing_45um_percent: Option<f64>,
+    /// The product's % passing 45 µm per profile bin (none where nothing passed).
+    #[serde(default)]
+    pub product_passing_45um_percent_by_bin: Vec<Option<f64>>,
 }
 
 impl MachineSummary {
-    /// `fed − held − discharged` relative to `fed` (0 when nothing was fed).
+    /// `fed − held − discharged − fines` relative to `fed` (0 when nothing was fed).
     pub fn mass_balance_error(&self) -> f64 {
         if self.fed_kg > 0.0 {
-            (self.fed_kg - self.held_kg - self.discharged_kg) / self.fed_kg
+            (self.fed_kg - self.held_kg - self.discharged_kg - self.fines_kg) / self.fed_kg
         } else {
             0.0
         }
@@ -80,7 +97,7 @@ impl MachineSummary {
     /// The summary table in the field's units (t/h, kW, mm, kWh/t, t·s/(h·m³)), Markdown.
     pub fn table_markdown(&self) -> String {
         let t_per_h = |kg_per_s: f64| kg_per_s * S_PER_H / 1000.0;
-        let rows: [(&str, String); 12] = [
+        let rows: [(&str, String); 13] = [
             (
                 "throughput between the rolls (t/h)",
                 fmt(t_per_h(self.throughput_rolls_kg_per_s), 2),
@@ -124,7 +141,11 @@ impl MachineSummary {
                 fmt(self.specific_energy_j_per_kg / S_PER_H, 3),
             ),
             (
-                "mass balance (fed − held − discharged) / fed",
+                "product passing 45 µm, DEM and fines ledger (%)",
+                fmt(self.product_passing_45um_percent.unwrap_or(f64::NAN), 1),
+            ),
+            (
+                "mass balance (fed − held − discharged − fines) / fed",
                 format!("{:.2e}", self.mass_balance_error()),
             ),
         ];

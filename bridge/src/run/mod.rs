@@ -131,6 +131,29 @@ pub struct CouplingSummary {
     pub bridge_overhead: f64,
 }
 
+/// What the breakage model did over a run.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct BreakageSummary {
+    /// Breakage events.
+    pub events: u64,
+    /// Stressing events that ended in damage.
+    pub damage_events: u64,
+    /// Fragments inserted.
+    pub fragments: u64,
+    /// Mass sent to the fines ledger, kg.
+    pub fines_kg: f64,
+    /// Events whose fragments started with more elastic energy than the parent's contacts held.
+    pub over_budget_events: u64,
+    /// Their excess, J.
+    pub excess_energy_j: f64,
+    /// Elastic energy the shrunk fragments' growth added (within their budgets), J.
+    pub growth_energy_j: f64,
+    /// Smallest particle at the end, m.
+    pub min_diameter_end_m: f64,
+    /// Time step at the end, s.
+    pub dt_end_s: f64,
+}
+
 /// The machine-readable result of a run (`hpgr run --summary`).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct RunSummary {
@@ -162,6 +185,8 @@ pub struct RunSummary {
     pub coupling: Option<CouplingSummary>,
     /// The machine's figures over the steady window (`null` without a `[machine]`).
     pub machine: Option<MachineSummary>,
+    /// What breakage did (`null` without `[breakage]`).
+    pub breakage: Option<BreakageSummary>,
     /// The recording (`null` when not recorded).
     pub recording: Option<String>,
     /// Why the run stopped early (`null` when it completed).
@@ -327,6 +352,17 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         bodies,
         coupling,
         machine,
+        breakage: dem.breakage_state().map(|b| BreakageSummary {
+            events: b.events,
+            damage_events: b.damage_events,
+            fragments: b.fragments,
+            fines_kg: b.fines_mass_kg,
+            over_budget_events: b.over_budget_events,
+            excess_energy_j: b.excess_energy_j,
+            growth_energy_j: b.growth_energy_j,
+            min_diameter_end_m: 2.0 * dem.particles().min_radius_m(),
+            dt_end_s: dem.dt_s(),
+        }),
         recording: recorded,
         error: error.map(|e| e.to_string()),
     }
@@ -406,6 +442,8 @@ fn run_dem(
                 dem.set_body_motion(b, BodyMotion::steady(state, h))?;
             }
             let report = dem.advance(h)?;
+            // The counts stay in the solver's state; the records are not needed here.
+            dem.take_fines_records();
             impulses.add(&report.wrench, h);
             if let Some(r) = recording.as_mut() {
                 r.record(dem, &report.wrench, None)?;
@@ -517,6 +555,11 @@ fn run_coupled(
     if error.is_none() {
         let result = (|| -> Result<(), RunError> {
             while let Some(record) = sim.step_until(end_s)? {
+                // Taken once the step is accepted: the ledger lives outside the snapshots.
+                let fines = sim.bed_mut().dem_mut().take_fines_records();
+                if let Some(s) = sensors.as_mut() {
+                    s.add_fines(&fines);
+                }
                 impulses.add(&record.bed.wrenches, record.h_s);
                 bed_force_impulse += record.bed.force_x_n * record.h_s;
                 cylinder_impulse += (record.press.ds_n + record.press.nds_n) * record.h_s;
@@ -569,6 +612,7 @@ fn run_coupled(
         summary.fed_kg = dem.inserted_mass_kg().iter().sum();
         summary.discharged_kg = dem.removed_mass_kg().iter().sum();
         summary.held_kg = dem.particles().mass_kg.iter().sum();
+        summary.fines_kg = s.fines_kg();
         summary
     });
     if let (Some(r), Some(m)) = (recording.as_mut(), machine.as_ref()) {

@@ -5,14 +5,15 @@ use std::collections::HashMap;
 
 use glam::{DQuat, DVec3};
 use hpgr_dem::body::rotation_from_vector;
+use hpgr_dem::breakage::TavaresParameters;
 use hpgr_dem::timestep::rayleigh_time_s;
 use hpgr_dem::wall::{
     stl, ConvexPolygon, Flange, FlangeStuds, Plane, Roll, StudFacing, StudPattern, TriangleMesh,
 };
 use hpgr_dem::{
-    BodySpec, BodyState, Dem, DemConfig, FactorySpec, FactoryTarget, FractionBasis, Interaction,
-    Material, MaterialTable, NewParticle, OutletSpec, Periodic, Region, RegionAcceleration,
-    RollingModel, SizeClass, SizeDistribution, Wall, WallShape,
+    BodySpec, BodyState, BreakageSpec, Dem, DemConfig, FactorySpec, FactoryTarget, FractionBasis,
+    Interaction, Material, MaterialTable, NewParticle, OutletSpec, Periodic, Region,
+    RegionAcceleration, RollingModel, SizeClass, SizeDistribution, Wall, WallShape,
 };
 
 use super::particle_csv;
@@ -595,6 +596,26 @@ impl Scene {
             };
             dem.set_region_acceleration(Some(zone))
                 .map_err(|e| ctx.err("region_acceleration", e.to_string()))?;
+        }
+        if let Some(b) = &f.breakage {
+            let parameters = TavaresParameters {
+                e_inf_j_per_kg: b.e_inf_j_per_kg,
+                d0_m: b.d0_mm * 1e-3,
+                phi: b.phi,
+                sigma: b.sigma,
+                e_max_over_e50: b.e_max_over_e50,
+                gamma: b.gamma,
+                t10_max: b.t10_max_percent * 1e-2,
+                b_prime: b.b_prime,
+                d_min_m: b.d_min_mm * 1e-3,
+            };
+            let material = material_index("breakage.material".into(), &b.material)?;
+            dem.enable_breakage(BreakageSpec {
+                material,
+                parameters,
+                seed: b.seed,
+            })
+            .map_err(|e| ctx.err("breakage", e.to_string()))?;
         }
         let mut warnings = Vec::new();
         match dem.check_time_step() {

@@ -49,6 +49,8 @@ pub struct SceneFile {
     pub hinges: Vec<HingeEntry>,
     /// An extra acceleration of the particles inside a region, on top of gravity.
     pub region_acceleration: Option<RegionAccelerationEntry>,
+    /// The Tavares breakage model (off without this section).
+    pub breakage: Option<BreakageEntry>,
     /// Coupling settings of a coupled run.
     #[serde(default)]
     pub coupling: CouplingEntry,
@@ -489,6 +491,81 @@ pub struct RegionAccelerationEntry {
     pub region: RegionEntry,
     /// The extra acceleration, m/s².
     pub acceleration_m_per_s2: Vec3,
+}
+
+/// `[breakage]`: the Tavares (UFRJ) particle replacement model (PHYSICS.md §4) for the particles
+/// of one material. The defaults are the pellet feed's parameters.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BreakageEntry {
+    /// The material whose particles break.
+    pub material: String,
+    /// E∞, the specific fracture energy of very large particles, J/kg.
+    #[serde(default = "breakage_default::e_inf")]
+    pub e_inf_j_per_kg: f64,
+    /// d0, the size scale of the fracture energy, mm.
+    #[serde(default = "breakage_default::d0")]
+    pub d0_mm: f64,
+    /// φ, the size exponent of the fracture energy.
+    #[serde(default = "breakage_default::phi")]
+    pub phi: f64,
+    /// σ, the standard deviation of the log-normal fracture energies.
+    #[serde(default = "breakage_default::sigma")]
+    pub sigma: f64,
+    /// Emax/E50, the upper truncation of the distribution.
+    #[serde(default = "breakage_default::e_max_over_e50")]
+    pub e_max_over_e50: f64,
+    /// γ, the damage exponent.
+    #[serde(default = "breakage_default::gamma")]
+    pub gamma: f64,
+    /// A, the largest t10, %.
+    #[serde(default = "breakage_default::t10_max")]
+    pub t10_max_percent: f64,
+    /// b', the rate of t10 with E/E50.
+    #[serde(default = "breakage_default::b_prime")]
+    pub b_prime: f64,
+    /// Dmin, the smallest fragment inserted (the rest goes to the fines ledger), mm.
+    #[serde(default = "breakage_default::d_min")]
+    pub d_min_mm: f64,
+    /// Seed of the fracture energies and the progeny.
+    #[serde(default = "breakage_default::seed")]
+    pub seed: u64,
+}
+
+/// The defaults of `[breakage]`: the pellet feed's parameters (PHYSICS.md §4).
+mod breakage_default {
+    use hpgr_dem::breakage::TavaresParameters;
+    const P: TavaresParameters = TavaresParameters::PELLET_FEED;
+    pub fn e_inf() -> f64 {
+        P.e_inf_j_per_kg
+    }
+    pub fn d0() -> f64 {
+        P.d0_m * 1e3
+    }
+    pub fn phi() -> f64 {
+        P.phi
+    }
+    pub fn sigma() -> f64 {
+        P.sigma
+    }
+    pub fn e_max_over_e50() -> f64 {
+        P.e_max_over_e50
+    }
+    pub fn gamma() -> f64 {
+        P.gamma
+    }
+    pub fn t10_max() -> f64 {
+        P.t10_max * 100.0
+    }
+    pub fn b_prime() -> f64 {
+        P.b_prime
+    }
+    pub fn d_min() -> f64 {
+        P.d_min_m * 1e3
+    }
+    pub fn seed() -> u64 {
+        1
+    }
 }
 
 /// `[[hinges]]`: a body of `[[bodies]]` turned by the particles about an axis through its origin,

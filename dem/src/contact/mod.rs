@@ -65,6 +65,8 @@ pub struct Features {
     pub rolling: RollingModel,
     /// Periodic boundary along one axis.
     pub periodic: bool,
+    /// Stressing energies summed per particle for the Tavares breakage model.
+    pub breakage: bool,
 }
 
 /// What the contact loops read of one particle, packed into one cache line so that a partner

@@ -50,6 +50,12 @@ pub struct PairChunk<'a> {
     pub partner_torque_nm: &'a mut [DVec3],
     /// First partner-buffer slot of the segment.
     pub cross_base: usize,
+    /// Stressing energy of each particle of the chunk from the pairs inside it (written; empty
+    /// without breakage), J.
+    pub stressing_j: &'a mut [f64],
+    /// The chunk's partner-buffer segment: stressing energy of the partner of each crossing pair
+    /// (empty without breakage), J.
+    pub partner_stressing_j: &'a mut [f64],
 }
 
 /// How many pairs ahead the sweep asks for a partner's cache line.
@@ -103,7 +109,12 @@ impl Batch {
 /// Pairs that touch are collected into batches of `LANES` and evaluated lane-wise; results
 /// are then added in batch order, which depends on the pair list alone.
 #[inline(never)]
-pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: bool>(
+pub fn owner_pass<
+    const TANGENTIAL: bool,
+    const ROLLING: u8,
+    const PERIODIC: bool,
+    const BREAKAGE: bool,
+>(
     p: &[Kinematics],
     mass_kg: &[f64],
     s: &LoopSettings,
@@ -122,6 +133,10 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
     }
     chunk.partner_force_n.fill(DVec3::ZERO);
     chunk.partner_torque_nm.fill(DVec3::ZERO);
+    if BREAKAGE {
+        chunk.stressing_j.fill(0.0);
+        chunk.partner_stressing_j.fill(0.0);
+    }
     let mut batch = Batch::new();
     // Reused by every batch: each one rewrites all its inputs.
     let mut lanes = ContactLanes::<LANES>::default();
@@ -158,7 +173,7 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
             batch.dist_sq[b] = dist_sq;
             batch.len += touching as usize;
             if batch.len == LANES {
-                evaluate_batch::<TANGENTIAL, ROLLING>(
+                evaluate_batch::<TANGENTIAL, ROLLING, BREAKAGE>(
                     p, s, cross_slot, pair_base, &mut chunk, &batch, &mut lanes,
                 );
                 batch.len = 0;
@@ -166,7 +181,7 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
         }
     }
     if batch.len > 0 {
-        evaluate_batch::<TANGENTIAL, ROLLING>(
+        evaluate_batch::<TANGENTIAL, ROLLING, BREAKAGE>(
             p, s, cross_slot, pair_base, &mut chunk, &batch, &mut lanes,
         );
     }
@@ -174,7 +189,7 @@ pub fn owner_pass<const TANGENTIAL: bool, const ROLLING: u8, const PERIODIC: boo
 
 /// Forces of one batch of touching pairs, added to owners and partners in lane order.
 #[inline(always)]
-fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8>(
+fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: bool>(
     p: &[Kinematics],
     s: &LoopSettings,
     cross_slot: &[u32],
@@ -308,14 +323,31 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8>(
         }
         chunk.force_n[i_local] += f;
         chunk.torque_nm[i_local] += torque_i;
+        // Stressing energy (PHYSICS.md §4): the Hertz work (8/15) E* √R* δ^{5/2} = (4/15) Sn δ²
+        // the contact holds, shared by stiffness. It grows only while the overlap does; what
+        // unloading gives back is no longer counted.
+        let mut stressing_j = 0.0;
+        if BREAKAGE {
+            let overlap = lanes.overlap_m[l];
+            let work_j = (4.0 / 15.0) * lanes.normal_stiffness_n_per_m[l] * overlap * overlap;
+            let stressing_i = s.laws.law(pi.material, pj.material).stressing_share * work_j;
+            stressing_j = work_j - stressing_i;
+            chunk.stressing_j[i_local] += stressing_i;
+        }
         let j_local = j.wrapping_sub(chunk.first);
         if j_local < chunk.force_n.len() {
             chunk.force_n[j_local] -= f;
             chunk.torque_nm[j_local] += torque_j;
+            if BREAKAGE {
+                chunk.stressing_j[j_local] += stressing_j;
+            }
         } else {
             let slot = cross_slot[k] as usize - chunk.cross_base;
             chunk.partner_force_n[slot] = -f;
             chunk.partner_torque_nm[slot] = torque_j;
+            if BREAKAGE {
+                chunk.partner_stressing_j[slot] = stressing_j;
+            }
         }
     }
 }

@@ -12,10 +12,11 @@ use crate::Wall;
 
 /// Adds the wall contacts of particle `pi` to `force`/`torque`, updates each candidate's history
 /// and writes the wrench each candidate puts on its wall's body (force, torque about the body
-/// origin, rolling torque separately).
+/// origin, rolling torque separately). With `BREAKAGE`, adds the particle's share of the
+/// contacts' Hertz work to `stressing_j` (see `pairs`).
 #[inline]
 #[allow(clippy::too_many_arguments)]
-pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
+pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: bool>(
     pi: &Kinematics,
     s: &LoopSettings,
     walls: &[Wall],
@@ -25,6 +26,7 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
     wrench_out: &mut [Wrench],
     force: &mut DVec3,
     torque: &mut DVec3,
+    stressing_j: &mut f64,
 ) {
     let (xi, vi, wi, ri, mi) = (
         pi.position_m,
@@ -55,6 +57,10 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8>(
             let cf =
                 hertz_mindlin::<TANGENTIAL>(law, n, t.overlap_m, ri, mi, v_rel, s.dt_s, &mut shear);
             let f = cf.normal_n * n + cf.tangential_n;
+            if BREAKAGE {
+                let work_j = (4.0 / 15.0) * cf.normal_stiffness_n_per_m * t.overlap_m * t.overlap_m;
+                *stressing_j += law.stressing_share * work_j;
+            }
             let mut rolling_torque = DVec3::ZERO;
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
                 rolling_torque =

@@ -1,0 +1,367 @@
+//! Verification of the Tavares breakage model in the DEM (PHYSICS.md §4): slow compression of
+//! single particles between plates against the model's P(E), the mass and energy of replacement
+//! events, and a confined bed compression (piston and die) with and without breakage.
+
+use glam::DVec3;
+use hpgr_dem::breakage::TavaresParameters;
+use hpgr_dem::{BodySpec, BodyState, BreakageSpec, Dem, MaterialTable};
+use hpgr_tests::{
+    config, effective_modulus_pa, fixed_body, interaction, ore, ore_and_steel, plane_wall, sphere,
+    sphere_mass_kg, steel, with_threads, GRAVITY_M_S2, ORE, STEEL,
+};
+
+/// The pellet feed's breakage parameters.
+const PARAMETERS: TavaresParameters = TavaresParameters::PELLET_FEED;
+
+/// Breakage of the ore with the pellet feed's parameters.
+fn ore_breakage(seed: u64) -> BreakageSpec {
+    BreakageSpec {
+        material: ORE,
+        parameters: PARAMETERS,
+        seed,
+    }
+}
+
+/// Share of a contact's elastic energy the ore takes against steel: k_steel/(k_ore + k_steel),
+/// k = E/(1 − ν²).
+fn ore_share_against_steel() -> f64 {
+    let k = |m: &hpgr_dem::Material| m.youngs_modulus_pa / (1.0 - m.poisson_ratio.powi(2));
+    k(&steel()) / (k(&ore()) + k(&steel()))
+}
+
+/// Elastic energy of a Hertz contact, (8/15) E* √R* δ^{5/2}, J.
+fn hertz_energy_j(e_star_pa: f64, radius_eff_m: f64, overlap_m: f64) -> f64 {
+    (8.0 / 15.0) * e_star_pa * radius_eff_m.sqrt() * overlap_m.max(0.0).powf(2.5)
+}
+
+/// Elastic energy stored in every particle–particle overlap, with each pair's own law, J.
+fn pair_elastic_energy_j(dem: &Dem) -> f64 {
+    let p = dem.particles();
+    let mut e = 0.0;
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            let overlap =
+                p.radius_m[i] + p.radius_m[j] - (p.position_m[i] - p.position_m[j]).length();
+            if overlap > 0.0 {
+                let law = dem.materials().law(p.material[i], p.material[j]);
+                let r = p.radius_m[i] * p.radius_m[j] / (p.radius_m[i] + p.radius_m[j]);
+                e += hertz_energy_j(law.e_star_pa, r, overlap);
+            }
+        }
+    }
+    e
+}
+
+/// Particle mass plus fines-ledger mass, kg.
+fn mass_with_ledger_kg(dem: &Dem) -> f64 {
+    dem.particles().total_mass_kg() + dem.breakage_state().map_or(0.0, |b| b.fines_mass_kg)
+}
+
+/// Single particles of 6.8 mm, each alone between a floor and a plate coming down at 0.1 m/s:
+/// when the plate has closed the gap by 2δ, each particle holds the specific stressing energy
+/// E(δ) = 2 s W(δ)/m (two contacts, share s of each). The fraction broken must follow the
+/// model's P(E) within the Kolmogorov–Smirnov bound 1.95/√N (0.1 % level) at every check.
+#[test]
+fn slow_compression_breaks_the_fraction_p_of_e() {
+    const N_SIDE: usize = 18;
+    const N: usize = N_SIDE * N_SIDE;
+    const DIAMETER_M: f64 = 6.8e-3;
+    const SPEED_M_S: f64 = 0.1;
+    let r = 0.5 * DIAMETER_M;
+    let dt = 2.0e-6;
+    let top_start_m = DIAMETER_M + 0.05e-3;
+    let top = BodySpec {
+        name: "plate".into(),
+        state: BodyState {
+            velocity_m_s: DVec3::new(0.0, 0.0, -SPEED_M_S),
+            ..BodyState::at_rest(DVec3::new(0.0, 0.0, top_start_m))
+        },
+    };
+    let mut dem = Dem::new(
+        config(dt, DVec3::ZERO),
+        ore_and_steel(interaction(0.2, 0.0, 0.0)),
+        vec![fixed_body("floor"), top],
+        vec![
+            plane_wall("floor", 0, STEEL, DVec3::ZERO, DVec3::Z),
+            plane_wall("plate", 1, STEEL, DVec3::ZERO, -DVec3::Z),
+        ],
+    )
+    .unwrap();
+    // 25 mm apart: fragments pressed out sideways stay clear of the neighbours.
+    for a in 0..N_SIDE {
+        for b in 0..N_SIDE {
+            let x = DVec3::new(a as f64 * 0.025, b as f64 * 0.025, r);
+            dem.add_particle(&sphere(r, ORE, x, DVec3::ZERO)).unwrap();
+        }
+    }
+    dem.enable_breakage(ore_breakage(11)).unwrap();
+    let mass_kg = sphere_mass_kg(&ore(), r);
+    let e_star = effective_modulus_pa(&ore(), &steel());
+    let share = ore_share_against_steel();
+    let bound = 1.95 / (N as f64).sqrt();
+    let h = 50.0 * dt;
+    let initial_mass_kg = mass_with_ledger_kg(&dem);
+    let mut worst: f64 = 0.0;
+    let mut checks = 0;
+    with_threads(1, || loop {
+        dem.advance(h).unwrap();
+        let t = dem.time_s();
+        let overlap_m = 0.5 * (DIAMETER_M - (top_start_m - SPEED_M_S * t));
+        let e = 2.0 * share * hertz_energy_j(e_star, r, overlap_m) / mass_kg;
+        let expected = PARAMETERS.fracture_probability(e, DIAMETER_M);
+        let ids = &dem.particles().id;
+        let intact = (0..N as u64).filter(|id| ids.contains(id)).count();
+        let broken = 1.0 - intact as f64 / N as f64;
+        worst = worst.max((broken - expected).abs());
+        if std::env::var_os("BREAKAGE_TRACE").is_some() {
+            println!("t {t:.5} δ {overlap_m:.3e} E {e:.1} P {expected:.3} F {broken:.3}");
+        }
+        if expected > 0.02 {
+            checks += 1;
+        }
+        if expected > 0.98 {
+            break;
+        }
+    });
+    let b = dem.breakage_state().unwrap();
+    println!(
+        "{checks} checks, largest |F − P(E)| = {worst:.4} (bound {bound:.4}); {} events, {} \
+         fragments, {:.3e} kg of fines, dt now {:.3e} s",
+        b.events,
+        b.fragments,
+        b.fines_mass_kg,
+        dem.dt_s()
+    );
+    assert!(
+        checks > 20,
+        "too few checks inside the distribution: {checks}"
+    );
+    assert!(
+        worst < bound,
+        "fraction broken off P(E) by {worst} > {bound}"
+    );
+    assert!(b.events as usize >= N * 9 / 10);
+    let balance = (mass_with_ledger_kg(&dem) - initial_mass_kg).abs() / initial_mass_kg;
+    assert!(balance < 1e-12, "mass balance {balance:e}");
+    assert!(dem.dt_s() < dt, "the time step follows the fragments");
+}
+
+/// Pairs of 6.8 mm particles meeting head on at 2 × 100 m/s, far from everything (no gravity,
+/// no walls): a particle of most pairs breaks (E ≈ v²/2 = 5 kJ/kg at the peak, P(E) ≈ 0.9). Kinetic plus stored elastic energy must never exceed what the impacts
+/// brought (a replacement creates no energy), and mass (particles plus ledger) is conserved
+/// to 1e-12 in every step.
+#[test]
+fn replacement_creates_no_energy_and_conserves_mass() {
+    const PAIRS: usize = 20;
+    let r = 3.4e-3;
+    let dt = 1.0e-7;
+    let materials =
+        MaterialTable::new(vec![ore()], |_, _| Some(interaction(0.2, 0.0, 0.0))).unwrap();
+    let mut dem = Dem::new(
+        config(dt, DVec3::ZERO),
+        materials,
+        vec![fixed_body("none")],
+        vec![],
+    )
+    .unwrap();
+    for k in 0..PAIRS {
+        let y = k as f64 * 0.05;
+        for side in [-1.0, 1.0] {
+            let x = DVec3::new(side * (r + 0.02e-3), y, 0.0);
+            dem.add_particle(&sphere(r, ORE, x, DVec3::new(-side * 100.0, 0.0, 0.0)))
+                .unwrap();
+        }
+    }
+    dem.enable_breakage(ore_breakage(5)).unwrap();
+    let initial_j = dem.particles().kinetic_energy_j();
+    let initial_mass_kg = mass_with_ledger_kg(&dem);
+    let mut worst_ratio: f64 = 0.0;
+    with_threads(1, || {
+        for _ in 0..400 {
+            dem.advance(10.0 * dt).unwrap();
+            let total = dem.particles().kinetic_energy_j() + pair_elastic_energy_j(&dem);
+            worst_ratio = worst_ratio.max(total / initial_j);
+            let balance = (mass_with_ledger_kg(&dem) - initial_mass_kg).abs() / initial_mass_kg;
+            assert!(
+                balance < 1e-12,
+                "mass balance {balance:e} at t = {}",
+                dem.time_s()
+            );
+        }
+    });
+    let b = dem.breakage_state().unwrap();
+    let ids = &dem.particles().id;
+    let pairs_broken = (0..PAIRS as u64)
+        .filter(|k| !(ids.contains(&(2 * k)) && ids.contains(&(2 * k + 1))))
+        .count();
+    println!(
+        "{} events in {pairs_broken} of {PAIRS} pairs, {} fragments, {} over budget, {:.3e} J \
+         added by growth; largest (kinetic + elastic) / initial = {worst_ratio:.4}",
+        b.events, b.fragments, b.over_budget_events, b.growth_energy_j
+    );
+    assert!(
+        pairs_broken >= PAIRS * 3 / 4,
+        "{pairs_broken} of {PAIRS} pairs broke"
+    );
+    assert!(worst_ratio <= 1.0 + 1e-9, "energy created: {worst_ratio}");
+}
+
+/// The force on the piston and the mass of the bed after a piston-and-die compression.
+struct PistonRun {
+    /// (piston travel, mm; force on the piston, kN), every 0.5 mm.
+    curve: Vec<(f64, f64)>,
+    /// Initial mass, kg.
+    initial_mass_kg: f64,
+    dem: Dem,
+}
+
+/// A bed of about 250 ore spheres of 5.6–8 mm settled in a 50 mm square steel die, then
+/// pressed by a piston coming down at 0.25 m/s by `travel_m`, with or without breakage.
+fn piston_and_die(breakage: bool, travel_m: f64) -> PistonRun {
+    const HALF_WIDTH_M: f64 = 0.025;
+    const SPEED_M_S: f64 = 0.25;
+    let dt = 2.0e-6;
+    let h = 50.0 * dt;
+    let steel_wall =
+        |name: &str, point: DVec3, normal: DVec3| plane_wall(name, 0, STEEL, point, normal);
+    let piston = BodySpec {
+        name: "piston".into(),
+        state: BodyState::at_rest(DVec3::new(0.0, 0.0, 0.2)),
+    };
+    let mut dem = Dem::new(
+        config(dt, DVec3::new(0.0, 0.0, -GRAVITY_M_S2)),
+        ore_and_steel(interaction(0.2, 0.5, 0.0)),
+        vec![fixed_body("die"), piston],
+        vec![
+            steel_wall("floor", DVec3::ZERO, DVec3::Z),
+            steel_wall("x-", DVec3::new(-HALF_WIDTH_M, 0.0, 0.0), DVec3::X),
+            steel_wall("x+", DVec3::new(HALF_WIDTH_M, 0.0, 0.0), -DVec3::X),
+            steel_wall("y-", DVec3::new(0.0, -HALF_WIDTH_M, 0.0), DVec3::Y),
+            steel_wall("y+", DVec3::new(0.0, HALF_WIDTH_M, 0.0), -DVec3::Y),
+            plane_wall("piston", 1, STEEL, DVec3::ZERO, -DVec3::Z),
+        ],
+    )
+    .unwrap();
+    let mut rng = hpgr_dem::rng::SplitMix64::new(42);
+    let spacing = 8.2e-3;
+    for layer in 0..7 {
+        for a in 0..6 {
+            for b in 0..6 {
+                let x = DVec3::new(
+                    -HALF_WIDTH_M + 0.5 * spacing + 0.2e-3 + a as f64 * spacing,
+                    -HALF_WIDTH_M + 0.5 * spacing + 0.2e-3 + b as f64 * spacing,
+                    0.5 * spacing + layer as f64 * spacing,
+                );
+                let r = rng.uniform(2.8e-3, 4.0e-3);
+                dem.add_particle(&sphere(r, ORE, x, DVec3::ZERO)).unwrap();
+            }
+        }
+    }
+    with_threads(1, || {
+        for _ in 0..1500 {
+            dem.advance(h).unwrap();
+        }
+    });
+    if breakage {
+        dem.enable_breakage(ore_breakage(3)).unwrap();
+    }
+    let p = dem.particles();
+    let top_m = (0..p.len())
+        .map(|i| p.position_m[i].z + p.radius_m[i])
+        .fold(0.0, f64::max);
+    let initial_mass_kg = mass_with_ledger_kg(&dem);
+    let mut state = BodyState {
+        velocity_m_s: DVec3::new(0.0, 0.0, -SPEED_M_S),
+        ..BodyState::at_rest(DVec3::new(0.0, 0.0, top_m))
+    };
+    let mut curve = Vec::new();
+    let mut next_report_m = 0.0;
+    let intervals = (travel_m / SPEED_M_S / h).round() as usize;
+    with_threads(1, || {
+        for k in 0..intervals {
+            dem.set_body_motion(1, hpgr_dem::BodyMotion::steady(state, h))
+                .unwrap();
+            let report = dem.advance(h).unwrap();
+            state = state.advanced_by(h);
+            let travel_m = (k + 1) as f64 * h * SPEED_M_S;
+            if std::env::var_os("BREAKAGE_TRACE").is_some() && travel_m > 4.0e-3 {
+                let p = dem.particles();
+                let vmax = p
+                    .velocity_m_s
+                    .iter()
+                    .map(|v| v.length())
+                    .fold(0.0, f64::max);
+                let zmax = (0..p.len())
+                    .map(|i| p.position_m[i].z + p.radius_m[i])
+                    .fold(0.0, f64::max);
+                println!(
+                    "travel {:.3} mm F {:.3} kN n {} vmax {vmax:.2} top {:.2} mm piston {:.2} mm dt {:.2e} shrunk {}",
+                    travel_m * 1e3,
+                    report.wrench[1].force_n.z * 1e-3,
+                    p.len(),
+                    zmax * 1e3,
+                    dem.bodies()[1].position_m.z * 1e3,
+                    dem.dt_s(),
+                    (0..p.len()).filter(|&i| p.radius_m[i] < p.full_radius_m[i]).count()
+                );
+                let outside = (0..p.len())
+                    .filter(|&i| {
+                        let x = p.position_m[i];
+                        x.x.abs() > HALF_WIDTH_M || x.y.abs() > HALF_WIDTH_M || x.z < 0.0
+                    })
+                    .count();
+                let ke = p.kinetic_energy_j();
+                println!(
+                    "   die force {:.3} kN outside {outside} KE {ke:.3e} J",
+                    report.wrench[0].force_n.z * 1e-3
+                );
+            }
+            if travel_m >= next_report_m - 1e-9 {
+                curve.push((travel_m * 1e3, report.wrench[1].force_n.z * 1e-3));
+                next_report_m += 0.5e-3;
+            }
+        }
+    });
+    PistonRun {
+        curve,
+        initial_mass_kg,
+        dem,
+    }
+}
+
+/// Piston and die, with and without breakage: the force–displacement curves are printed. With
+/// breakage particles break, mass (particles plus ledger) is conserved to 1e-12, and the bed
+/// carries less load at the end than the bed of unbreakable particles.
+#[test]
+fn piston_and_die_compression_with_and_without_breakage() {
+    let travel_m = 5.0e-3;
+    let intact = piston_and_die(false, travel_m);
+    let broken = piston_and_die(true, travel_m);
+    println!("travel (mm)   force without breakage (kN)   with breakage (kN)");
+    for ((d, f0), (_, f1)) in intact.curve.iter().zip(&broken.curve) {
+        println!("{d:11.2}   {f0:27.3}   {f1:18.3}");
+    }
+    let b = broken.dem.breakage_state().unwrap();
+    println!(
+        "{} events, {} damage events, {} fragments, {:.3} g of fines, {} particles at the end, \
+         {} events over their energy budget, {:.3} J added by growth",
+        b.events,
+        b.damage_events,
+        b.fragments,
+        b.fines_mass_kg * 1e3,
+        broken.dem.particles().len(),
+        b.over_budget_events,
+        b.growth_energy_j
+    );
+    assert!(b.events > 10, "{} events", b.events);
+    let balance =
+        (mass_with_ledger_kg(&broken.dem) - broken.initial_mass_kg).abs() / broken.initial_mass_kg;
+    assert!(balance < 1e-12, "mass balance {balance:e}");
+    let last = |r: &PistonRun| r.curve.last().unwrap().1;
+    assert!(
+        last(&broken) < last(&intact),
+        "breakage should relieve the bed: {} kN against {} kN",
+        last(&broken),
+        last(&intact)
+    );
+}
