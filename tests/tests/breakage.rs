@@ -206,6 +206,89 @@ fn replacement_creates_no_energy_and_conserves_mass() {
     assert!(worst_ratio <= 1.0 + 1e-9, "energy created: {worst_ratio}");
 }
 
+/// The head-on pairs of [`replacement_creates_no_energy_and_conserves_mass`], `pairs` of them.
+fn head_on_pairs(pairs: usize, dt: f64) -> Dem {
+    let r = 3.4e-3;
+    let materials =
+        MaterialTable::new(vec![ore()], |_, _| Some(interaction(0.2, 0.3, 0.0))).unwrap();
+    let mut dem = Dem::new(
+        config(dt, DVec3::ZERO),
+        materials,
+        vec![fixed_body("none")],
+        vec![],
+    )
+    .unwrap();
+    for k in 0..pairs {
+        // Slightly off axis, so that fragments spin and slide.
+        let y = k as f64 * 0.05;
+        let z = 0.3e-3 * (k % 3) as f64;
+        for (x, z, v) in [(-r - 0.02e-3, 0.0, 100.0), (r + 0.02e-3, z, -100.0)] {
+            let at = DVec3::new(x, y, z);
+            dem.add_particle(&sphere(r, ORE, at, DVec3::new(v, 0.0, 0.0)))
+                .unwrap();
+        }
+    }
+    dem.enable_breakage(ore_breakage(9)).unwrap();
+    dem
+}
+
+/// Everything the particles are, bit for bit.
+fn particle_bits(dem: &Dem) -> Vec<u64> {
+    let p = dem.particles();
+    let mut bits = Vec::new();
+    for i in 0..p.len() {
+        bits.push(p.id[i]);
+        for v in [p.position_m[i], p.velocity_m_s[i], p.spin_rad_s[i]] {
+            bits.extend(v.to_array().map(f64::to_bits));
+        }
+        bits.push(p.radius_m[i].to_bits());
+        bits.push(p.fracture_energy_j_per_kg[i].to_bits());
+    }
+    bits
+}
+
+/// Breakage runs give the same particles on 1 and 2 threads, and a rollback through a
+/// snapshot continues bit for bit (fracture energies, ledger and generator included).
+#[test]
+fn breakage_is_deterministic_and_rolls_back_bit_for_bit() {
+    let dt = 1.0e-7;
+    let run = |threads: usize| {
+        with_threads(threads, || {
+            let mut dem = head_on_pairs(8, dt);
+            for _ in 0..150 {
+                dem.advance(10.0 * dt).unwrap();
+            }
+            dem
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(one.breakage_state().unwrap().events > 0);
+    assert_eq!(
+        particle_bits(&one),
+        particle_bits(&two),
+        "1 and 2 threads differ"
+    );
+
+    with_threads(1, || {
+        let mut dem = head_on_pairs(8, dt);
+        for _ in 0..40 {
+            dem.advance(10.0 * dt).unwrap();
+        }
+        let snapshot = dem.get_state();
+        for _ in 0..60 {
+            dem.advance(10.0 * dt).unwrap();
+        }
+        let first = (particle_bits(&dem), dem.take_fines_records());
+        dem.set_state(snapshot).unwrap();
+        for _ in 0..60 {
+            dem.advance(10.0 * dt).unwrap();
+        }
+        let again = (particle_bits(&dem), dem.take_fines_records());
+        assert!(!first.1.is_empty(), "events after the snapshot");
+        assert_eq!(first, again, "the rollback did not continue bit for bit");
+    });
+}
+
 /// The force on the piston and the mass of the bed after a piston-and-die compression.
 struct PistonRun {
     /// (piston travel, mm; force on the piston, kN), every 0.5 mm.
