@@ -1045,7 +1045,7 @@ impl Dem {
                 velocity_m_s: v,
                 spin_rad_s: w,
             };
-            let budget_j = contacts.energy_j(&sphere(r, x), &placed);
+            let budget_j = (e * p.mass_kg[i]).min(contacts.energy_j(&sphere(r, x), &placed));
             let mut best: Option<(f64, f64)> = None;
             for &shrink in &FRAGMENT_SHRINK_FACTORS {
                 let trial: Vec<NewParticle> = centres

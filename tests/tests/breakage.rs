@@ -113,9 +113,6 @@ fn slow_compression_breaks_the_fraction_p_of_e() {
         let intact = (0..N as u64).filter(|id| ids.contains(id)).count();
         let broken = 1.0 - intact as f64 / N as f64;
         worst = worst.max((broken - expected).abs());
-        if std::env::var_os("BREAKAGE_TRACE").is_some() {
-            println!("t {t:.5} δ {overlap_m:.3e} E {e:.1} P {expected:.3} F {broken:.3}");
-        }
         if expected > 0.02 {
             checks += 1;
         }
@@ -298,7 +295,7 @@ struct PistonRun {
     dem: Dem,
 }
 
-/// A bed of about 250 ore spheres of 5.6–8 mm settled in a 50 mm square steel die, then
+/// A bed of 250 ore spheres of 5.6–8 mm settled in a 50 mm square steel die, then
 /// pressed by a piston coming down at 0.25 m/s by `travel_m`, with or without breakage.
 fn piston_and_die(breakage: bool, travel_m: f64) -> PistonRun {
     const HALF_WIDTH_M: f64 = 0.025;
@@ -325,23 +322,28 @@ fn piston_and_die(breakage: bool, travel_m: f64) -> PistonRun {
         ],
     )
     .unwrap();
+    // Poured from random places in a column about three times the bed's height, so that the settled
+    // bed is a random packing (a lattice would settle into columns that collapse one by one).
     let mut rng = hpgr_dem::rng::SplitMix64::new(42);
-    let spacing = 8.2e-3;
-    for layer in 0..7 {
-        for a in 0..6 {
-            for b in 0..6 {
-                let x = DVec3::new(
-                    -HALF_WIDTH_M + 0.5 * spacing + 0.2e-3 + a as f64 * spacing,
-                    -HALF_WIDTH_M + 0.5 * spacing + 0.2e-3 + b as f64 * spacing,
-                    0.5 * spacing + layer as f64 * spacing,
-                );
-                let r = rng.uniform(2.8e-3, 4.0e-3);
-                dem.add_particle(&sphere(r, ORE, x, DVec3::ZERO)).unwrap();
-            }
+    let mut placed: Vec<(DVec3, f64)> = Vec::new();
+    while placed.len() < 250 {
+        let r = rng.uniform(2.8e-3, 4.0e-3);
+        let reach = HALF_WIDTH_M - r - 0.1e-3;
+        let x = DVec3::new(
+            rng.uniform(-reach, reach),
+            rng.uniform(-reach, reach),
+            rng.uniform(r + 0.1e-3, 0.09),
+        );
+        if placed
+            .iter()
+            .all(|(o, ro)| (x - *o).length() > r + ro + 0.1e-3)
+        {
+            placed.push((x, r));
+            dem.add_particle(&sphere(r, ORE, x, DVec3::ZERO)).unwrap();
         }
     }
     with_threads(1, || {
-        for _ in 0..1500 {
+        for _ in 0..3000 {
             dem.advance(h).unwrap();
         }
     });
@@ -367,38 +369,6 @@ fn piston_and_die(breakage: bool, travel_m: f64) -> PistonRun {
             let report = dem.advance(h).unwrap();
             state = state.advanced_by(h);
             let travel_m = (k + 1) as f64 * h * SPEED_M_S;
-            if std::env::var_os("BREAKAGE_TRACE").is_some() && travel_m > 4.0e-3 {
-                let p = dem.particles();
-                let vmax = p
-                    .velocity_m_s
-                    .iter()
-                    .map(|v| v.length())
-                    .fold(0.0, f64::max);
-                let zmax = (0..p.len())
-                    .map(|i| p.position_m[i].z + p.radius_m[i])
-                    .fold(0.0, f64::max);
-                println!(
-                    "travel {:.3} mm F {:.3} kN n {} vmax {vmax:.2} top {:.2} mm piston {:.2} mm dt {:.2e} shrunk {}",
-                    travel_m * 1e3,
-                    report.wrench[1].force_n.z * 1e-3,
-                    p.len(),
-                    zmax * 1e3,
-                    dem.bodies()[1].position_m.z * 1e3,
-                    dem.dt_s(),
-                    (0..p.len()).filter(|&i| p.radius_m[i] < p.full_radius_m[i]).count()
-                );
-                let outside = (0..p.len())
-                    .filter(|&i| {
-                        let x = p.position_m[i];
-                        x.x.abs() > HALF_WIDTH_M || x.y.abs() > HALF_WIDTH_M || x.z < 0.0
-                    })
-                    .count();
-                let ke = p.kinetic_energy_j();
-                println!(
-                    "   die force {:.3} kN outside {outside} KE {ke:.3e} J",
-                    report.wrench[0].force_n.z * 1e-3
-                );
-            }
             if travel_m >= next_report_m - 1e-9 {
                 curve.push((travel_m * 1e3, report.wrench[1].force_n.z * 1e-3));
                 next_report_m += 0.5e-3;
@@ -417,7 +387,7 @@ fn piston_and_die(breakage: bool, travel_m: f64) -> PistonRun {
 /// carries less load at the end than the bed of unbreakable particles.
 #[test]
 fn piston_and_die_compression_with_and_without_breakage() {
-    let travel_m = 5.0e-3;
+    let travel_m = 10.0e-3;
     let intact = piston_and_die(false, travel_m);
     let broken = piston_and_die(true, travel_m);
     println!("travel (mm)   force without breakage (kN)   with breakage (kN)");

@@ -412,11 +412,16 @@ fn breakage_names_its_material_and_checks_its_parameters() {
         .and_then(|s| s.build())
         .unwrap();
     let spec = ok.dem.breakage().expect("breakage on");
-    assert_eq!(spec.parameters, hpgr_dem::breakage::TavaresParameters::PELLET_FEED);
+    assert_eq!(
+        spec.parameters,
+        hpgr_dem::breakage::TavaresParameters::PELLET_FEED
+    );
     let e = build_err(&format!("{BASE}\n[breakage]\nmaterial = \"rock\"\n"));
     assert_eq!(e.key(), "breakage.material", "{e}");
     assert!(e.to_string().contains("rock"), "{e}");
-    let e = build_err(&format!("{BASE}\n[breakage]\nmaterial = \"ore\"\nsigma = -1\n"));
+    let e = build_err(&format!(
+        "{BASE}\n[breakage]\nmaterial = \"ore\"\nsigma = -1\n"
+    ));
     assert_eq!(e.key(), "breakage", "{e}");
     assert!(e.to_string().contains("sigma"), "{e}");
 }
