@@ -9,8 +9,12 @@
 
 use glam::DVec3;
 
+use crate::body::BodyFrame;
 use crate::breakage::TavaresParameters;
+use crate::material::MaterialTable;
+use crate::particles::{NewParticle, ParticleSet};
 use crate::rng::SplitMix64;
+use crate::Wall;
 
 /// Breakage settings of a scene.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -40,7 +44,7 @@ pub const GROWTH_PER_CHECK: f64 = 0.05;
 /// A stressing event ends when a particle's stressing energy falls below this fraction of the
 /// event's peak: the peak then damages the particle (so vibrations of a loaded contact are not
 /// counted as new events).
-pub const EVENT_END_FRACTION: f64 = 0.5;
+pub const EVENT_END_FRACTION: f64 = 0.1;
 
 /// A particle smaller than this multiple of Dmin does not break: its progeny would lie in the
 /// smallest √2 class, so it would at most come back as one fragment of nearly its own size plus
@@ -213,6 +217,71 @@ pub fn hertz_energy_j(e_star_pa: f64, radius_eff_m: f64, overlap_m: f64) -> f64 
     (8.0 / 15.0) * e_star_pa * radius_eff_m.sqrt() * overlap_m.powf(2.5)
 }
 
+/// One fragment of a breakage event, before insertion.
+pub(crate) struct Fragment {
+    pub particle: NewParticle,
+    pub full_radius_m: f64,
+    pub fracture_energy_j_per_kg: f64,
+    pub growth_budget_j: f64,
+}
+
+/// Elastic energy of the overlap of spheres `a` and `b`, J.
+pub(crate) fn sphere_energy_j(laws: &MaterialTable, a: &NewParticle, b: &NewParticle) -> f64 {
+    let overlap = a.radius_m + b.radius_m - (a.position_m - b.position_m).length();
+    if overlap <= 0.0 {
+        return 0.0;
+    }
+    let r_eff = a.radius_m * b.radius_m / (a.radius_m + b.radius_m);
+    hertz_energy_j(laws.law(a.material, b.material).e_star_pa, r_eff, overlap)
+}
+
+/// What a breaking parent touches: the particles and walls its fragments can overlap.
+pub(crate) struct Contacts<'a> {
+    pub neighbours: &'a [usize],
+    pub particles: &'a ParticleSet,
+    pub laws: &'a MaterialTable,
+    pub candidate_walls: &'a [u32],
+    pub walls: &'a [Wall],
+    pub frames: &'a [BodyFrame],
+}
+
+impl Contacts<'_> {
+    /// Elastic energy of the overlaps of sphere `a` with the neighbours, the walls and the
+    /// spheres `placed` (fragments of the step's earlier events), J.
+    pub fn energy_j(&self, a: &NewParticle, placed: &[NewParticle]) -> f64 {
+        let p = self.particles;
+        let mut energy: f64 = placed
+            .iter()
+            .map(|b| sphere_energy_j(self.laws, a, b))
+            .sum();
+        for &j in self.neighbours {
+            let b = NewParticle {
+                radius_m: p.radius_m[j],
+                material: p.material[j],
+                position_m: p.position_m[j],
+                velocity_m_s: DVec3::ZERO,
+                spin_rad_s: DVec3::ZERO,
+            };
+            energy += sphere_energy_j(self.laws, a, &b);
+        }
+        let mut touches = crate::wall::Touches::new();
+        for &w in self.candidate_walls {
+            let wall = &self.walls[w as usize];
+            let Some(frame) = self.frames.get(wall.body) else {
+                continue;
+            };
+            touches.clear();
+            wall.shape
+                .touches(frame.to_local(a.position_m), a.radius_m, &mut touches);
+            let e_star = self.laws.law(a.material, wall.material).e_star_pa;
+            for t in touches.as_slice() {
+                energy += hertz_energy_j(e_star, a.radius_m, t.overlap_m);
+            }
+        }
+        energy
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -231,11 +300,11 @@ mod tests {
     fn an_event_that_ends_damages_once() {
         let p = TavaresParameters::PELLET_FEED;
         let (mut em, mut peak, mut damaged) = (1000.0, 0.0, false);
-        for e in [100.0, 400.0, 600.0, 590.0, 400.0] {
+        for e in [100.0, 400.0, 600.0, 590.0, 100.0, 400.0] {
             assert!(!verdict(&p, e, &mut em, &mut peak, &mut damaged));
         }
         assert!(!damaged && peak == 600.0, "still inside the event");
-        assert!(!verdict(&p, 250.0, &mut em, &mut peak, &mut damaged));
+        assert!(!verdict(&p, 50.0, &mut em, &mut peak, &mut damaged));
         let d = p.damage(600.0, 1000.0);
         assert!(damaged && peak == 0.0 && (em - 1000.0 * (1.0 - d)).abs() < 1e-9);
         assert!(verdict(&p, em, &mut em.clone(), &mut 0.0, &mut damaged));

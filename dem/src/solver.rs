@@ -25,8 +25,8 @@ use crate::particles::{NewParticle, ParticleSet};
 use crate::profile::ForceProfileSpec;
 use crate::region_acceleration::RegionAcceleration;
 use crate::replacement::{
-    self, BreakageSpec, BreakageState, FinesRecord, FRAGMENT_SHRINK_FACTORS, GROWTH_CHECK_STEPS,
-    GROWTH_PER_CHECK,
+    self, sphere_energy_j, BreakageSpec, BreakageState, Contacts, FinesRecord, Fragment,
+    FRAGMENT_SHRINK_FACTORS, GROWTH_CHECK_STEPS, GROWTH_PER_CHECK,
 };
 use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
 use crate::wall::WallShape;
@@ -1204,71 +1204,6 @@ impl Dem {
         }
         // The lists were built for the old radii: growth eats into the skin like motion.
         self.state.growth_since_build_m += growth_m;
-    }
-}
-
-/// One fragment of a breakage event, before insertion.
-struct Fragment {
-    particle: NewParticle,
-    full_radius_m: f64,
-    fracture_energy_j_per_kg: f64,
-    growth_budget_j: f64,
-}
-
-/// Elastic energy of the overlap of spheres `a` and `b`, J.
-fn sphere_energy_j(laws: &MaterialTable, a: &NewParticle, b: &NewParticle) -> f64 {
-    let overlap = a.radius_m + b.radius_m - (a.position_m - b.position_m).length();
-    if overlap <= 0.0 {
-        return 0.0;
-    }
-    let r_eff = a.radius_m * b.radius_m / (a.radius_m + b.radius_m);
-    replacement::hertz_energy_j(laws.law(a.material, b.material).e_star_pa, r_eff, overlap)
-}
-
-/// What a breaking parent touches: the particles and walls its fragments can overlap.
-struct Contacts<'a> {
-    neighbours: &'a [usize],
-    particles: &'a ParticleSet,
-    laws: &'a MaterialTable,
-    candidate_walls: &'a [u32],
-    walls: &'a [Wall],
-    frames: &'a [BodyFrame],
-}
-
-impl Contacts<'_> {
-    /// Elastic energy of the overlaps of sphere `a` with the neighbours, the walls and the
-    /// spheres `placed` (fragments of the step's earlier events), J.
-    fn energy_j(&self, a: &NewParticle, placed: &[NewParticle]) -> f64 {
-        let p = self.particles;
-        let mut energy: f64 = placed
-            .iter()
-            .map(|b| sphere_energy_j(self.laws, a, b))
-            .sum();
-        for &j in self.neighbours {
-            let b = NewParticle {
-                radius_m: p.radius_m[j],
-                material: p.material[j],
-                position_m: p.position_m[j],
-                velocity_m_s: DVec3::ZERO,
-                spin_rad_s: DVec3::ZERO,
-            };
-            energy += sphere_energy_j(self.laws, a, &b);
-        }
-        let mut touches = crate::wall::Touches::new();
-        for &w in self.candidate_walls {
-            let wall = &self.walls[w as usize];
-            let Some(frame) = self.frames.get(wall.body) else {
-                continue;
-            };
-            touches.clear();
-            wall.shape
-                .touches(frame.to_local(a.position_m), a.radius_m, &mut touches);
-            let e_star = self.laws.law(a.material, wall.material).e_star_pa;
-            for t in touches.as_slice() {
-                energy += replacement::hertz_energy_j(e_star, a.radius_m, t.overlap_m);
-            }
-        }
-        energy
     }
 }
 
