@@ -509,8 +509,8 @@ impl Dem {
         (removed, removed_mass)
     }
 
-    /// The smallest Rayleigh time over the particles present and the smallest size of each
-    /// factory, s (infinite without either).
+    /// The smallest Rayleigh time over the particles present (a shrunk fragment's at the density
+    /// its mass gives it) and the smallest size of each factory, s (infinite without either).
     pub fn rayleigh_time_s(&self) -> f64 {
         let p = &self.state.particles;
         let factories = self.factory_specs.iter().map(|f| {
@@ -521,10 +521,15 @@ impl Dem {
         });
         (0..p.len())
             .map(|i| {
-                rayleigh_time_s(
-                    p.radius_m[i],
-                    &self.materials.materials()[p.material[i] as usize],
-                )
+                let material = &self.materials.materials()[p.material[i] as usize];
+                let t_r = rayleigh_time_s(p.radius_m[i], material);
+                if p.radius_m[i] < p.full_radius_m[i] {
+                    // A shrunk fragment has the mass of its full size: its density, and so its
+                    // Rayleigh time, is that of (full/shrunk)³ times the material's.
+                    t_r * (p.full_radius_m[i] / p.radius_m[i]).powf(1.5)
+                } else {
+                    t_r
+                }
             })
             .chain(factories)
             .fold(f64::INFINITY, f64::min)
