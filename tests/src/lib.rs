@@ -224,3 +224,19 @@ pub fn track_contact(
     }
     panic!("the contact did not end within {max_steps} steps");
 }
+
+/// Every particle's id, position, velocity, spin, radius and fracture energy as raw bits, in
+/// slot order (for bit-for-bit comparisons).
+pub fn particle_state_bits(dem: &Dem) -> Vec<u64> {
+    let p = dem.particles();
+    let mut bits = Vec::new();
+    for i in 0..p.len() {
+        bits.push(p.id[i]);
+        for v in [p.position_m[i], p.velocity_m_s[i], p.spin_rad_s[i]] {
+            bits.extend(v.to_array().map(f64::to_bits));
+        }
+        bits.push(p.radius_m[i].to_bits());
+        bits.push(p.fracture_energy_j_per_kg[i].to_bits());
+    }
+    bits
+}

@@ -6,8 +6,8 @@ use glam::DVec3;
 use hpgr_dem::breakage::TavaresParameters;
 use hpgr_dem::{BodySpec, BodyState, BreakageSpec, Dem, MaterialTable};
 use hpgr_tests::{
-    config, effective_modulus_pa, fixed_body, interaction, ore, ore_and_steel, plane_wall, sphere,
-    sphere_mass_kg, steel, with_threads, GRAVITY_M_S2, ORE, STEEL,
+    config, effective_modulus_pa, fixed_body, interaction, ore, ore_and_steel, particle_state_bits,
+    plane_wall, sphere, sphere_mass_kg, steel, with_threads, GRAVITY_M_S2, ORE, STEEL,
 };
 
 /// The pellet feed's breakage parameters.
@@ -150,26 +150,8 @@ fn slow_compression_breaks_the_fraction_p_of_e() {
 #[test]
 fn replacement_creates_no_energy_and_conserves_mass() {
     const PAIRS: usize = 20;
-    let r = 3.4e-3;
     let dt = 1.0e-7;
-    let materials =
-        MaterialTable::new(vec![ore()], |_, _| Some(interaction(0.2, 0.0, 0.0))).unwrap();
-    let mut dem = Dem::new(
-        config(dt, DVec3::ZERO),
-        materials,
-        vec![fixed_body("none")],
-        vec![],
-    )
-    .unwrap();
-    for k in 0..PAIRS {
-        let y = k as f64 * 0.05;
-        for side in [-1.0, 1.0] {
-            let x = DVec3::new(side * (r + 0.02e-3), y, 0.0);
-            dem.add_particle(&sphere(r, ORE, x, DVec3::new(-side * 100.0, 0.0, 0.0)))
-                .unwrap();
-        }
-    }
-    dem.enable_breakage(ore_breakage(5)).unwrap();
+    let mut dem = head_on_pairs(PAIRS, dt, HeadOn::Frictionless, 5);
     let initial_j = dem.particles().kinetic_energy_j();
     let initial_mass_kg = mass_with_ledger_kg(&dem);
     let mut worst_ratio: f64 = 0.0;
@@ -203,11 +185,27 @@ fn replacement_creates_no_energy_and_conserves_mass() {
     assert!(worst_ratio <= 1.0 + 1e-9, "energy created: {worst_ratio}");
 }
 
-/// The head-on pairs of [`replacement_creates_no_energy_and_conserves_mass`], `pairs` of them.
-fn head_on_pairs(pairs: usize, dt: f64) -> Dem {
+/// How the pairs of [`head_on_pairs`] meet.
+#[derive(Clone, Copy, PartialEq)]
+enum HeadOn {
+    /// On their common axis, without friction.
+    Frictionless,
+    /// Slightly off axis (by 0, 0.3 or 0.6 mm), with friction 0.3, so that fragments spin and
+    /// slide.
+    OffAxisWithFriction,
+}
+
+/// `pairs` pairs of 6.8 mm ore particles 50 mm apart, each pair meeting head on at 2 × 100 m/s
+/// in free space (no gravity, no walls), with breakage drawing from `seed`.
+fn head_on_pairs(pairs: usize, dt: f64, how: HeadOn, seed: u64) -> Dem {
     let r = 3.4e-3;
+    let friction = if how == HeadOn::Frictionless {
+        0.0
+    } else {
+        0.3
+    };
     let materials =
-        MaterialTable::new(vec![ore()], |_, _| Some(interaction(0.2, 0.3, 0.0))).unwrap();
+        MaterialTable::new(vec![ore()], |_, _| Some(interaction(0.2, friction, 0.0))).unwrap();
     let mut dem = Dem::new(
         config(dt, DVec3::ZERO),
         materials,
@@ -216,32 +214,19 @@ fn head_on_pairs(pairs: usize, dt: f64) -> Dem {
     )
     .unwrap();
     for k in 0..pairs {
-        // Slightly off axis, so that fragments spin and slide.
         let y = k as f64 * 0.05;
-        let z = 0.3e-3 * (k % 3) as f64;
+        let z = match how {
+            HeadOn::Frictionless => 0.0,
+            HeadOn::OffAxisWithFriction => 0.3e-3 * (k % 3) as f64,
+        };
         for (x, z, v) in [(-r - 0.02e-3, 0.0, 100.0), (r + 0.02e-3, z, -100.0)] {
             let at = DVec3::new(x, y, z);
             dem.add_particle(&sphere(r, ORE, at, DVec3::new(v, 0.0, 0.0)))
                 .unwrap();
         }
     }
-    dem.enable_breakage(ore_breakage(9)).unwrap();
+    dem.enable_breakage(ore_breakage(seed)).unwrap();
     dem
-}
-
-/// Everything the particles are, bit for bit.
-fn particle_bits(dem: &Dem) -> Vec<u64> {
-    let p = dem.particles();
-    let mut bits = Vec::new();
-    for i in 0..p.len() {
-        bits.push(p.id[i]);
-        for v in [p.position_m[i], p.velocity_m_s[i], p.spin_rad_s[i]] {
-            bits.extend(v.to_array().map(f64::to_bits));
-        }
-        bits.push(p.radius_m[i].to_bits());
-        bits.push(p.fracture_energy_j_per_kg[i].to_bits());
-    }
-    bits
 }
 
 /// Breakage runs give the same particles on 1 and 2 threads, and a rollback through a
@@ -251,7 +236,7 @@ fn breakage_is_deterministic_and_rolls_back_bit_for_bit() {
     let dt = 1.0e-7;
     let run = |threads: usize| {
         with_threads(threads, || {
-            let mut dem = head_on_pairs(8, dt);
+            let mut dem = head_on_pairs(8, dt, HeadOn::OffAxisWithFriction, 9);
             for _ in 0..150 {
                 dem.advance(10.0 * dt).unwrap();
             }
@@ -261,13 +246,13 @@ fn breakage_is_deterministic_and_rolls_back_bit_for_bit() {
     let (one, two) = (run(1), run(2));
     assert!(one.breakage_state().unwrap().events > 0);
     assert_eq!(
-        particle_bits(&one),
-        particle_bits(&two),
+        particle_state_bits(&one),
+        particle_state_bits(&two),
         "1 and 2 threads differ"
     );
 
     with_threads(1, || {
-        let mut dem = head_on_pairs(8, dt);
+        let mut dem = head_on_pairs(8, dt, HeadOn::OffAxisWithFriction, 9);
         for _ in 0..40 {
             dem.advance(10.0 * dt).unwrap();
         }
@@ -275,12 +260,12 @@ fn breakage_is_deterministic_and_rolls_back_bit_for_bit() {
         for _ in 0..60 {
             dem.advance(10.0 * dt).unwrap();
         }
-        let first = (particle_bits(&dem), dem.take_fines_records());
+        let first = (particle_state_bits(&dem), dem.take_fines_records());
         dem.set_state(snapshot).unwrap();
         for _ in 0..60 {
             dem.advance(10.0 * dt).unwrap();
         }
-        let again = (particle_bits(&dem), dem.take_fines_records());
+        let again = (particle_state_bits(&dem), dem.take_fines_records());
         assert!(!first.1.is_empty(), "events after the snapshot");
         assert_eq!(first, again, "the rollback did not continue bit for bit");
     });

@@ -8,9 +8,9 @@
 use glam::DVec3;
 use hpgr_dem::{Dem, RollingModel};
 use hpgr_tests::{
-    config, effective_modulus_pa, fixed_body, interaction, ore, ore_and_steel, plane_wall,
-    relative_error, sphere, sphere_mass_kg, steel, track_contact, with_threads, ContactRecord,
-    ElasticHertz, GRAVITY_M_S2, ORE, STEEL,
+    config, effective_modulus_pa, fixed_body, interaction, ore, ore_and_steel, particle_state_bits,
+    plane_wall, relative_error, sphere, sphere_mass_kg, steel, track_contact, with_threads,
+    ContactRecord, ElasticHertz, GRAVITY_M_S2, ORE, STEEL,
 };
 
 /// Sphere radius of the impact tests, m.
@@ -514,19 +514,6 @@ fn dense_scene() -> Dem {
     dem
 }
 
-/// Every particle's id, position, velocity and spin as raw bits, in slot order.
-fn state_bits(dem: &Dem) -> Vec<u64> {
-    let p = dem.particles();
-    let mut bits = Vec::new();
-    for i in 0..p.len() {
-        bits.push(p.id[i]);
-        for v in [p.position_m[i], p.velocity_m_s[i], p.spin_rad_s[i]] {
-            bits.extend(v.to_array().map(f64::to_bits));
-        }
-    }
-    bits
-}
-
 /// Number of overlapping particle pairs (brute force).
 fn touching_pairs(dem: &Dem) -> usize {
     let p = dem.particles();
@@ -571,7 +558,11 @@ fn dense_scene_is_bit_identical_on_1_and_2_threads() {
                 touching > 500,
                 "the scene should be dense: {touching} contacts"
             );
-            (state_bits(&dem), wrench_bits(&report), dem.rebuild_count())
+            (
+                particle_state_bits(&dem),
+                wrench_bits(&report),
+                dem.rebuild_count(),
+            )
         })
     };
     let one = run(1);
@@ -603,10 +594,10 @@ fn dense_scene_state_snapshot_restores_bit_for_bit() {
             dem.rebuild_count() > snapshot.rebuilds,
             "no rebuild after the snapshot"
         );
-        let first = (state_bits(&dem), wrench_bits(&first), dem.time_s());
+        let first = (particle_state_bits(&dem), wrench_bits(&first), dem.time_s());
         dem.set_state(snapshot).unwrap();
         let again = dem.advance(half).unwrap();
-        let again = (state_bits(&dem), wrench_bits(&again), dem.time_s());
+        let again = (particle_state_bits(&dem), wrench_bits(&again), dem.time_s());
         assert!(first.0 == again.0, "particle states differ after set_state");
         assert!(first.1 == again.1, "body wrenches differ after set_state");
         assert_eq!(first.2.to_bits(), again.2.to_bits());
