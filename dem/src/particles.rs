@@ -55,7 +55,7 @@ pub struct ParticleSet {
     /// `radius_m` for every other particle.
     pub full_radius_m: Vec<f64>,
     /// Elastic energy a shrunk fragment's growth may still add to its contacts, J (its mass
-    /// share of what the parent's contacts held, less what it started with; zero for others).
+    /// share of the energy its event supplied, less what it started with; zero for others).
     pub growth_budget_j: Vec<f64>,
     /// Id given to the next inserted particle.
     pub next_id: u64,

@@ -29,13 +29,14 @@ pub struct BreakageSpec {
 
 /// Radius factors an event's fragments may be inserted with, largest first: they take the
 /// largest at which all the overlaps they start with (with each other, the parent's neighbours
-/// and walls, at full stiffness) store no more elastic energy than the parent's contacts held,
-/// the energy the event releases. Their masses are those of their full sizes.
+/// and walls, at full stiffness) store no more elastic energy than the event supplied the parent:
+/// its stressing energy E·m, at most what its contacts held. Their masses are those of their
+/// full sizes.
 pub const FRAGMENT_SHRINK_FACTORS: [f64; 10] = [1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3];
 
 /// Every this many steps each shrunk fragment grows by [`GROWTH_PER_CHECK`] of its full radius
 /// when the energy that adds to its contacts fits in its growth budget (what its share of the
-/// event's energy has left), so growing never stores more than the event released.
+/// event's energy has left), so growing never stores more than the event supplied.
 pub const GROWTH_CHECK_STEPS: u64 = 10;
 
 /// Growth of a shrunk fragment's radius per check, as a fraction of its full radius.

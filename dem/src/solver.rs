@@ -1024,8 +1024,9 @@ impl Dem {
             full_radii.sort_by(|a, b| b.total_cmp(a));
             let place_radii: Vec<f64> = full_radii.iter().map(|rk| rk * r / (0.5 * d)).collect();
             let centres = replacement::place_in_parent(r, &place_radii, &mut bs.rng);
-            // What the parent's contacts held is what the event releases: the fragments start
-            // with no more, shrunk as far as that needs.
+            // The fragments start with no more elastic energy than the event supplied the
+            // parent (its stressing energy, at most what its contacts held), shrunk as far as
+            // that needs.
             let neighbours: Vec<usize> = (0..p.len())
                 .filter(|&j| {
                     j != i && !replaced[j] && (p.position_m[j] - x).length() < r + p.radius_m[j]
