@@ -12,6 +12,7 @@ use glam::DVec3;
 use crate::body::BodyFrame;
 use crate::breakage::TavaresParameters;
 use crate::material::MaterialTable;
+use crate::neighbor::Periodic;
 use crate::particles::{NewParticle, ParticleSet};
 use crate::rng::SplitMix64;
 use crate::Wall;
@@ -226,19 +227,36 @@ pub(crate) struct Fragment {
     pub growth_budget_j: f64,
 }
 
-/// Elastic energy of the overlap of spheres `a` and `b`, J.
-pub(crate) fn sphere_energy_j(laws: &MaterialTable, a: &NewParticle, b: &NewParticle) -> f64 {
+/// Elastic energy of the overlap of spheres `a` and `b`, counted up to `overlap_cap_m`, J.
+pub(crate) fn sphere_energy_j(
+    laws: &MaterialTable,
+    a: &NewParticle,
+    b: &NewParticle,
+    overlap_cap_m: f64,
+) -> f64 {
     let overlap = a.radius_m + b.radius_m - (a.position_m - b.position_m).length();
-    if overlap <= 0.0 {
-        return 0.0;
-    }
     let r_eff = a.radius_m * b.radius_m / (a.radius_m + b.radius_m);
-    hertz_energy_j(laws.law(a.material, b.material).e_star_pa, r_eff, overlap)
+    hertz_energy_j(
+        laws.law(a.material, b.material).e_star_pa,
+        r_eff,
+        overlap.min(overlap_cap_m),
+    )
+}
+
+/// A particle a breaking parent overlaps.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Neighbour {
+    pub slot: usize,
+    /// The largest overlap a fragment's contact with it counts: the parent's own overlap beyond
+    /// the offset of their contact (infinite when it has none), m. A fragment's contact with it
+    /// starts at the rest of its overlap, so breaking creates no energy there either.
+    pub overlap_cap_m: f64,
 }
 
 /// What a breaking parent touches: the particles and walls its fragments can overlap.
 pub(crate) struct Contacts<'a> {
-    pub neighbours: &'a [usize],
+    pub neighbours: &'a [Neighbour],
+    pub periodic: Option<Periodic>,
     pub particles: &'a ParticleSet,
     pub laws: &'a MaterialTable,
     pub candidate_walls: &'a [u32],
@@ -247,23 +265,25 @@ pub(crate) struct Contacts<'a> {
 }
 
 impl Contacts<'_> {
-    /// Elastic energy of the overlaps of sphere `a` with the neighbours, the walls and the
-    /// spheres `placed` (fragments of the step's earlier events), J.
-    pub fn energy_j(&self, a: &NewParticle, placed: &[NewParticle]) -> f64 {
+    /// Elastic energy of the overlaps of sphere `a` with the neighbours (their nearest periodic
+    /// images) and the walls, J.
+    pub fn energy_j(&self, a: &NewParticle) -> f64 {
         let p = self.particles;
-        let mut energy: f64 = placed
-            .iter()
-            .map(|b| sphere_energy_j(self.laws, a, b))
-            .sum();
-        for &j in self.neighbours {
+        let mut energy = 0.0;
+        for n in self.neighbours {
+            let j = n.slot;
+            let mut d = a.position_m - p.position_m[j];
+            if let Some(pb) = self.periodic {
+                d = pb.minimum_image(d);
+            }
             let b = NewParticle {
                 radius_m: p.radius_m[j],
                 material: p.material[j],
-                position_m: p.position_m[j],
+                position_m: a.position_m - d,
                 velocity_m_s: DVec3::ZERO,
                 spin_rad_s: DVec3::ZERO,
             };
-            energy += sphere_energy_j(self.laws, a, &b);
+            energy += sphere_energy_j(self.laws, a, &b, n.overlap_cap_m);
         }
         let mut touches = crate::wall::Touches::new();
         for &w in self.candidate_walls {

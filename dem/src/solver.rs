@@ -25,7 +25,7 @@ use crate::particles::{NewParticle, ParticleSet};
 use crate::profile::ForceProfileSpec;
 use crate::region_acceleration::RegionAcceleration;
 use crate::replacement::{
-    self, sphere_energy_j, BreakageSpec, BreakageState, Contacts, FinesRecord, Fragment,
+    self, BreakageSpec, BreakageState, Contacts, FinesRecord, Fragment, Neighbour,
     FRAGMENT_SHRINK_FACTORS, GROWTH_CHECK_STEPS, GROWTH_PER_CHECK,
 };
 use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
@@ -376,6 +376,32 @@ impl Dem {
         self.state.pairs.len()
     }
 
+    /// Elastic energy the particle–particle contacts store now, J: (8/15) E* √R* δ^{5/2} of each
+    /// listed pair, δ counted from the pair's overlap offset (see
+    /// [`crate::neighbor::PairList::overlap_offset_m`]).
+    pub fn pair_elastic_energy_j(&self) -> f64 {
+        let p = &self.state.particles;
+        let pairs = &self.state.pairs;
+        let mut energy_j = 0.0;
+        for i in 0..p.len() {
+            for k in pairs.offsets[i] as usize..pairs.offsets[i + 1] as usize {
+                let j = pairs.partner[k] as usize;
+                let mut d = p.position_m[i] - p.position_m[j];
+                if let Some(pb) = self.config.periodic {
+                    d = pb.minimum_image(d);
+                }
+                let (ri, rj) = (p.radius_m[i], p.radius_m[j]);
+                let offset_m = pairs.overlap_offset_m.get(k).copied().unwrap_or(0.0);
+                energy_j += replacement::hertz_energy_j(
+                    self.materials.law(p.material[i], p.material[j]).e_star_pa,
+                    ri * rj / (ri + rj),
+                    ri + rj - d.length() - offset_m,
+                );
+            }
+        }
+        energy_j
+    }
+
     /// Adds a particle; returns its stable id.
     pub fn add_particle(&mut self, p: &NewParticle) -> Result<u64, DemError> {
         if !(p.radius_m > 0.0 && p.radius_m.is_finite()) {
@@ -457,6 +483,8 @@ impl Dem {
             }
         }
         self.state.breakage = Some(state);
+        let pairs = &mut self.state.pairs;
+        pairs.overlap_offset_m.resize(pairs.len(), 0.0);
         self.features.breakage = true;
         self.forces = select_kernel(&self.features);
         Ok(())
@@ -891,6 +919,7 @@ impl Dem {
             skin,
             periodic,
             with_rolling,
+            self.features.breakage,
             &old_pairs,
             slot_map.as_deref(),
         );
@@ -1001,19 +1030,51 @@ impl Dem {
             return Ok(false);
         }
         let density = self.materials.materials()[spec.material as usize].density_kg_m3;
-        let mut is_parent = vec![false; p.len()];
-        for &(i, _) in &parents {
-            is_parent[i] = true;
-        }
-        // Parents already replaced in this pass: their fragments stand for them.
+        // Parents already replaced in this pass. A parent touching one of them waits for the
+        // next force evaluation, which judges it with the fragments in place: the fragments of
+        // one pass never meet those of another event.
         let mut replaced = vec![false; p.len()];
+        let periodic = self.config.periodic;
+        let separation = |a: DVec3, b: DVec3| match periodic {
+            Some(pb) => pb.minimum_image(a - b),
+            None => a - b,
+        };
         let mut fragments: Vec<Fragment> = Vec::new();
+        // The event of this pass each fragment comes from, by fragment; and each event's
+        // neighbours whose contact with the parent had an offset, with its overlap cap.
+        let mut fragment_event: Vec<usize> = Vec::new();
+        let mut capped_neighbours: Vec<Vec<(u64, f64)>> = Vec::new();
         for &(i, e) in &parents {
             let (x, r, v, w) = (
                 p.position_m[i],
                 p.radius_m[i],
                 p.velocity_m_s[i],
                 p.spin_rad_s[i],
+            );
+            let neighbours: Vec<Neighbour> = (0..p.len())
+                .filter(|&j| j != i)
+                .filter_map(|j| {
+                    let overlap = r + p.radius_m[j] - separation(p.position_m[j], x).length();
+                    let offset = self.state.pairs.overlap_offset(i, j);
+                    (overlap > 0.0).then(|| Neighbour {
+                        slot: j,
+                        overlap_cap_m: if offset > 0.0 {
+                            (overlap - offset).max(0.0)
+                        } else {
+                            f64::INFINITY
+                        },
+                    })
+                })
+                .collect();
+            if neighbours.iter().any(|n| replaced[n.slot]) {
+                continue;
+            }
+            capped_neighbours.push(
+                neighbours
+                    .iter()
+                    .filter(|n| n.overlap_cap_m.is_finite())
+                    .map(|n| (p.id[n.slot], n.overlap_cap_m))
+                    .collect(),
             );
             // Sizes from the parent's mass (a shrunk fragment breaks by its full size), places
             // inside its sphere as it is now.
@@ -1027,23 +1088,18 @@ impl Dem {
             // The fragments start with no more elastic energy than the event supplied the
             // parent (its stressing energy, at most what its contacts held), shrunk as far as
             // that needs.
-            let neighbours: Vec<usize> = (0..p.len())
-                .filter(|&j| {
-                    j != i && !replaced[j] && (p.position_m[j] - x).length() < r + p.radius_m[j]
-                })
-                .collect();
             let wall_list = &self.state.wall_list;
             let candidate_walls =
                 &wall_list.wall[wall_list.offsets[i] as usize..wall_list.offsets[i + 1] as usize];
             let contacts = Contacts {
                 neighbours: &neighbours,
+                periodic,
                 particles: p,
                 laws: &self.materials,
                 candidate_walls,
                 walls: &self.walls,
                 frames: &self.scratch.frames_now,
             };
-            let placed: Vec<NewParticle> = fragments.iter().map(|f| f.particle).collect();
             let sphere = |radius_m: f64, position_m: DVec3| NewParticle {
                 radius_m,
                 material: spec.material,
@@ -1051,7 +1107,7 @@ impl Dem {
                 velocity_m_s: v,
                 spin_rad_s: w,
             };
-            let budget_j = (e * p.mass_kg[i]).min(contacts.energy_j(&sphere(r, x), &placed));
+            let budget_j = (e * p.mass_kg[i]).min(contacts.energy_j(&sphere(r, x)));
             let mut best: Option<(f64, f64)> = None;
             for &shrink in &FRAGMENT_SHRINK_FACTORS {
                 let trial: Vec<NewParticle> = centres
@@ -1059,13 +1115,8 @@ impl Dem {
                     .zip(&place_radii)
                     .map(|(c, rk)| sphere(shrink * rk, x + *c))
                     .collect();
-                let mut start_j = 0.0;
-                for (a, fa) in trial.iter().enumerate() {
-                    start_j += contacts.energy_j(fa, &placed);
-                    for fb in &trial[a + 1..] {
-                        start_j += sphere_energy_j(&self.materials, fa, fb);
-                    }
-                }
+                // Overlaps between the fragments store nothing: their contacts start at them.
+                let start_j: f64 = trial.iter().map(|f| contacts.energy_j(f)).sum();
                 if best.is_none_or(|(e, _)| start_j < e) {
                     best = Some((start_j, shrink));
                 }
@@ -1080,6 +1131,7 @@ impl Dem {
             }
             let full_volume: f64 = full_radii.iter().map(|r| r * r * r).sum();
             for ((c, &rk), &full_rk) in centres.iter().zip(&place_radii).zip(&full_radii) {
+                fragment_event.push(capped_neighbours.len() - 1);
                 fragments.push(Fragment {
                     particle: NewParticle {
                         radius_m: shrink * rk,
@@ -1112,7 +1164,8 @@ impl Dem {
                 fragments: full_radii.len() as u32,
             });
         }
-        self.remove_particles(|i| is_parent[i]);
+        self.remove_particles(|i| replaced[i]);
+        let first_fragment_id = self.state.particles.next_id;
         for f in &fragments {
             self.add_particle(&f.particle)?;
             let p = &mut self.state.particles;
@@ -1129,7 +1182,56 @@ impl Dem {
         // As after an insertion by a factory: the lists at once, carrying the history.
         self.scratch.bodies_now.clone_from(&self.state.bodies);
         self.rebuild();
+        self.offset_fragment_contacts(first_fragment_id, &fragment_event, &capped_neighbours);
         Ok(true)
+    }
+
+    /// Sets the offsets of the new fragments' contacts, so that an event creates no energy in
+    /// them: a pair of fragments of one event starts at the overlap it was inserted with (the
+    /// pieces of one parent fill its volume together); a fragment and a neighbour whose contact
+    /// with the parent had an offset count no more overlap than the parent did (its cap).
+    /// `event_of_fragment[k]` is the event (of this pass) of the fragment with id
+    /// `first_fragment_id + k`; `capped_neighbours[e]` lists event e's capped neighbours by id.
+    fn offset_fragment_contacts(
+        &mut self,
+        first_fragment_id: u64,
+        event_of_fragment: &[usize],
+        capped_neighbours: &[Vec<(u64, f64)>],
+    ) {
+        let s = &mut self.state;
+        let p = &s.particles;
+        let event = |slot: usize| {
+            let k = p.id[slot].checked_sub(first_fragment_id)?;
+            event_of_fragment.get(k as usize).copied()
+        };
+        let cap = |e: usize, slot: usize| {
+            capped_neighbours[e]
+                .iter()
+                .find(|(id, _)| *id == p.id[slot])
+                .map(|(_, cap)| *cap)
+        };
+        for i in 0..p.len() {
+            let event_i = event(i);
+            for k in s.pairs.offsets[i] as usize..s.pairs.offsets[i + 1] as usize {
+                let j = s.pairs.partner[k] as usize;
+                let event_j = event(j);
+                let start_m = match (event_i, event_j) {
+                    (Some(a), Some(b)) if a == b => Some(0.0),
+                    (Some(a), None) => cap(a, j),
+                    (None, Some(b)) => cap(b, i),
+                    _ => None,
+                };
+                let Some(start_m) = start_m else {
+                    continue;
+                };
+                let mut d = p.position_m[i] - p.position_m[j];
+                if let Some(pb) = self.config.periodic {
+                    d = pb.minimum_image(d);
+                }
+                let overlap = p.radius_m[i] + p.radius_m[j] - d.length();
+                s.pairs.overlap_offset_m[k] = (overlap - start_m).max(0.0);
+            }
+        }
     }
 
     /// Grows every shrunk fragment by [`GROWTH_PER_CHECK`] of its full radius (at most to it)
@@ -1164,6 +1266,11 @@ impl Dem {
                 let energy = |ri: f64, rj: f64| {
                     replacement::hertz_energy_j(e_star, ri * rj / (ri + rj), ri + rj - dist)
                 };
+                // Growth into a fragment of the same parent moves the start of their contact
+                // with it (see below): it stores nothing there.
+                if pairs.overlap_offset_m[k] > 0.0 {
+                    continue;
+                }
                 let now_j = energy(p.radius_m[i], p.radius_m[j]);
                 if shrunk(i) {
                     added_j[i] += energy(grown_m[i], p.radius_m[j]) - now_j;
@@ -1198,14 +1305,23 @@ impl Dem {
         }
         let bs = self.state.breakage.as_mut().expect("breakage state");
         let mut growth_m: f64 = 0.0;
-        let was_shrunk: Vec<bool> = (0..p.len()).map(shrunk).collect();
+        let mut grew_m = vec![0.0; p.len()];
         for i in 0..p.len() {
-            if was_shrunk[i] && added_j[i] <= p.growth_budget_j[i] {
+            if p.radius_m[i] < p.full_radius_m[i] && added_j[i] <= p.growth_budget_j[i] {
                 let added = added_j[i].max(0.0);
                 p.growth_budget_j[i] -= added;
                 bs.growth_energy_j += added;
-                growth_m = growth_m.max(grown_m[i] - p.radius_m[i]);
+                grew_m[i] = grown_m[i] - p.radius_m[i];
+                growth_m = growth_m.max(grew_m[i]);
                 p.radius_m[i] = grown_m[i];
+            }
+        }
+        let pairs = &mut self.state.pairs;
+        for i in 0..p.len() {
+            for k in pairs.offsets[i] as usize..pairs.offsets[i + 1] as usize {
+                if pairs.overlap_offset_m[k] > 0.0 {
+                    pairs.overlap_offset_m[k] += grew_m[i] + grew_m[pairs.partner[k] as usize];
+                }
             }
         }
         // The lists were built for the old radii: growth eats into the skin like motion.
@@ -1539,6 +1655,7 @@ fn compute_forces<
         } else {
             split_at_ends(&mut pairs.rolling_nm, pair_ends())
         };
+        let offset = split_if(BREAKAGE, &mut pairs.overlap_offset_m, pair_ends(), n_chunks);
         let cross_offsets = &pairs.cross_offsets;
         let cross_ends = || (1..=n_chunks).map(|c| cross_offsets[c] as usize);
         let pforce = split_at_ends(&mut dem.scratch.partner_force_n, cross_ends());
@@ -1554,18 +1671,20 @@ fn compute_forces<
             .zip(torque.iter_mut())
             .zip(shear)
             .zip(rolling)
+            .zip(offset)
             .zip(pforce)
             .zip(ptorque)
             .zip(stressing.iter_mut())
             .zip(pstressing)
             .enumerate()
             .map(
-                |(c, (((((((f, t), sh), ro), pf), pt), st), pst))| PairChunk {
+                |(c, ((((((((f, t), sh), ro), off), pf), pt), st), pst))| PairChunk {
                     first: c * chunk_len,
                     force_n: f,
                     torque_nm: t,
                     shear_m: sh,
                     rolling_nm: ro,
+                    overlap_offset_m: off,
                     partner_force_n: pf,
                     partner_torque_nm: pt,
                     cross_base: cross_offsets[c] as usize,

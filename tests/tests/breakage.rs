@@ -34,24 +34,6 @@ fn hertz_energy_j(e_star_pa: f64, radius_eff_m: f64, overlap_m: f64) -> f64 {
     (8.0 / 15.0) * e_star_pa * radius_eff_m.sqrt() * overlap_m.max(0.0).powf(2.5)
 }
 
-/// Elastic energy stored in every particle–particle overlap, with each pair's own law, J.
-fn pair_elastic_energy_j(dem: &Dem) -> f64 {
-    let p = dem.particles();
-    let mut e = 0.0;
-    for i in 0..p.len() {
-        for j in i + 1..p.len() {
-            let overlap =
-                p.radius_m[i] + p.radius_m[j] - (p.position_m[i] - p.position_m[j]).length();
-            if overlap > 0.0 {
-                let law = dem.materials().law(p.material[i], p.material[j]);
-                let r = p.radius_m[i] * p.radius_m[j] / (p.radius_m[i] + p.radius_m[j]);
-                e += hertz_energy_j(law.e_star_pa, r, overlap);
-            }
-        }
-    }
-    e
-}
-
 /// Particle mass plus fines-ledger mass, kg.
 fn mass_with_ledger_kg(dem: &Dem) -> f64 {
     dem.particles().total_mass_kg() + dem.breakage_state().map_or(0.0, |b| b.fines_mass_kg)
@@ -158,7 +140,7 @@ fn replacement_creates_no_energy_and_conserves_mass() {
     with_threads(1, || {
         for _ in 0..400 {
             dem.advance(10.0 * dt).unwrap();
-            let total = dem.particles().kinetic_energy_j() + pair_elastic_energy_j(&dem);
+            let total = dem.particles().kinetic_energy_j() + dem.pair_elastic_energy_j();
             worst_ratio = worst_ratio.max(total / initial_j);
             let balance = (mass_with_ledger_kg(&dem) - initial_mass_kg).abs() / initial_mass_kg;
             assert!(
@@ -174,9 +156,10 @@ fn replacement_creates_no_energy_and_conserves_mass() {
         .filter(|k| !(ids.contains(&(2 * k)) && ids.contains(&(2 * k + 1))))
         .count();
     println!(
-        "{} events in {pairs_broken} of {PAIRS} pairs, {} fragments, {} over budget, {:.3e} J \
-         added by growth; largest (kinetic + elastic) / initial = {worst_ratio:.4}",
-        b.events, b.fragments, b.over_budget_events, b.growth_energy_j
+        "{} events in {pairs_broken} of {PAIRS} pairs, {} fragments, {} over budget by {:.3e} J \
+         in all (impacts: {initial_j:.3e} J), {:.3e} J added by growth; largest (kinetic + \
+         elastic) / initial = {worst_ratio:.4}",
+        b.events, b.fragments, b.over_budget_events, b.excess_energy_j, b.growth_energy_j
     );
     assert!(
         pairs_broken >= PAIRS * 3 / 4,
@@ -382,13 +365,14 @@ fn piston_and_die_compression_with_and_without_breakage() {
     let b = broken.dem.breakage_state().unwrap();
     println!(
         "{} events, {} damage events, {} fragments, {:.3} g of fines, {} particles at the end, \
-         {} events over their energy budget, {:.3} J added by growth",
+         {} events over their energy budget by {:.3} J in all, {:.3} J added by growth",
         b.events,
         b.damage_events,
         b.fragments,
         b.fines_mass_kg * 1e3,
         broken.dem.particles().len(),
         b.over_budget_events,
+        b.excess_energy_j,
         b.growth_energy_j
     );
     assert!(b.events > 10, "{} events", b.events);

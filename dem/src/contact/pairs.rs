@@ -44,6 +44,8 @@ pub struct PairChunk<'a> {
     pub shear_m: &'a mut [DVec3],
     /// EPSD history of the chunk's pairs (empty unless EPSD).
     pub rolling_nm: &'a mut [DVec3],
+    /// Overlap offsets of the chunk's pairs (empty without breakage), m.
+    pub overlap_offset_m: &'a mut [f64],
     /// The chunk's partner-buffer segment: force on the partner of each crossing pair (written), N.
     pub partner_force_n: &'a mut [DVec3],
     /// The chunk's partner-buffer segment: torque on the partner of each crossing pair, N·m.
@@ -88,6 +90,8 @@ struct Batch {
     /// Separation x_i − x_j (minimum image), by component, m.
     separation: [[f64; LANES]; 3],
     dist_sq: [f64; LANES],
+    /// Overlap at which the contact force starts, m (zero but for fragments of one parent).
+    overlap_offset_m: [f64; LANES],
 }
 
 impl Batch {
@@ -99,6 +103,7 @@ impl Batch {
             partner: [0; LANES],
             separation: [[0.0; LANES]; 3],
             dist_sq: [0.0; LANES],
+            overlap_offset_m: [0.0; LANES],
         }
     }
 }
@@ -156,9 +161,18 @@ pub fn owner_pass<
             let dist_sq = d.length_squared();
             // Branch-free: the touch pattern is too irregular to predict. A pair apart has
             // ended its contact (if any) and its history with it; a touching one joins the batch.
-            let touching = dist_sq < rsum * rsum;
-            let keep = if touching { 1.0 } else { 0.0 };
+            let mut touching = dist_sq < rsum * rsum;
             let kl = k - pair_base;
+            let mut offset_m = 0.0;
+            if BREAKAGE && chunk.overlap_offset_m[kl] > 0.0 {
+                // Fragments of one parent: the offset follows the overlap down as they part,
+                // and they push each other only beyond it.
+                let overlap = rsum - dist_sq.sqrt();
+                offset_m = chunk.overlap_offset_m[kl].min(overlap.max(0.0));
+                chunk.overlap_offset_m[kl] = offset_m;
+                touching = overlap > offset_m;
+            }
+            let keep = if touching { 1.0 } else { 0.0 };
             chunk.shear_m[kl] *= keep;
             if ROLLING == rolling_tag::EPSD {
                 chunk.rolling_nm[kl] *= keep;
@@ -171,6 +185,7 @@ pub fn owner_pass<
                 batch.separation[c][b] = d[c];
             }
             batch.dist_sq[b] = dist_sq;
+            batch.overlap_offset_m[b] = offset_m;
             batch.len += touching as usize;
             if batch.len == LANES {
                 evaluate_batch::<TANGENTIAL, ROLLING, BREAKAGE>(
@@ -208,6 +223,7 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
     let mut radius_i = [0.0; LANES];
     let mut radius_j = [0.0; LANES];
     let mut inv_mass_sum = [0.0; LANES];
+    let mut offset = [0.0; LANES];
     let mut velocity = [[0.0; LANES]; 3];
     // Gather (lanes past `count` repeat lane 0 so that they stay finite; they are not used).
     for l in 0..LANES {
@@ -225,6 +241,9 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
             lanes.shear_m[c][l] = chunk.shear_m[batch.pair[b] - pair_base][c];
         }
         dsq[l] = batch.dist_sq[b];
+        if BREAKAGE {
+            offset[l] = batch.overlap_offset_m[b];
+        }
         radius_i[l] = pi.radius_m;
         radius_j[l] = pj.radius_m;
         inv_mass_sum[l] = pi.inv_mass_per_kg() + pj.inv_mass_per_kg();
@@ -244,7 +263,11 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
         let lj = radius_j[l] - 0.5 * overlap;
         lever_i[l] = li;
         lever_j[l] = lj;
-        lanes.overlap_m[l] = overlap;
+        lanes.overlap_m[l] = if BREAKAGE {
+            overlap - offset[l]
+        } else {
+            overlap
+        };
         lanes.radius_eff_m[l] = radius_i[l] * radius_j[l] / rsum;
         lanes.mass_eff_kg[l] = 1.0 / inv_mass_sum[l];
         // v_rel = vi − vj − (li ωi + lj ωj) × n

@@ -1,5 +1,6 @@
 //! The Verlet pair list: every particle pair closer than r_i + r_j + skin, with the contact
-//! history (tangential displacement, rolling spring torque) kept across rebuilds.
+//! history (tangential displacement, rolling spring torque, the overlap offset of fragments of
+//! one parent) kept across rebuilds.
 //!
 //! Storage is CSR by owner: the pairs owned by slot i are `offsets[i]..offsets[i + 1]`, each
 //! naming its `partner`. The force loop works on chunks of owners; a pair whose partner lies in
@@ -29,6 +30,14 @@ pub fn force_chunk_len(particles: usize) -> usize {
     (particles / 16).clamp(512, 8192)
 }
 
+/// The contact history of one pair, owner relative to partner.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairHistory {
+    shear_m: DVec3,
+    rolling_nm: DVec3,
+    overlap_offset_m: f64,
+}
+
 /// The pair list with its contact history.
 #[derive(Clone, Debug, Default)]
 pub struct PairList {
@@ -42,6 +51,11 @@ pub struct PairList {
     pub shear_m: Vec<DVec3>,
     /// EPSD rolling spring torque on the owner, N·m (empty unless the EPSD model is on).
     pub rolling_nm: Vec<DVec3>,
+    /// Overlap at which each pair's contact force starts, m (empty unless breakage is on):
+    /// zero, except for fragments of one parent, which are inserted overlapping and push each
+    /// other only beyond that overlap. It follows the overlap down as they separate and never
+    /// grows, so it stores no energy.
+    pub overlap_offset_m: Vec<f64>,
     /// Partner-buffer slot of each crossing pair ([`IN_CHUNK`] for the others).
     pub cross_slot: Vec<u32>,
     /// Partner-buffer segment of each force chunk (len = chunks + 1).
@@ -75,6 +89,7 @@ impl PairList {
         skin_m: f64,
         periodic: Option<Periodic>,
         with_rolling_history: bool,
+        with_overlap_offsets: bool,
         old: &PairList,
         new_to_old: Option<&[u32]>,
     ) -> PairList {
@@ -84,6 +99,7 @@ impl PairList {
             partner: Vec<u32>,
             shear: Vec<DVec3>,
             rolling: Vec<DVec3>,
+            offset: Vec<f64>,
         }
         let chunks: Vec<Chunk> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
@@ -94,6 +110,7 @@ impl PairList {
                     partner: Vec::with_capacity(range.len() * 8),
                     shear: Vec::new(),
                     rolling: Vec::new(),
+                    offset: Vec::new(),
                 };
                 for p in range {
                     let before = out.partner.len();
@@ -113,10 +130,13 @@ impl PairList {
                     out.counts.push((out.partner.len() - before) as u32);
                     for k in before..out.partner.len() {
                         let q = out.partner[k] as usize;
-                        let (shear, rolling) = old.history_of(p, q, new_to_old);
-                        out.shear.push(shear);
+                        let h = old.history_of(p, q, new_to_old);
+                        out.shear.push(h.shear_m);
                         if with_rolling_history {
-                            out.rolling.push(rolling);
+                            out.rolling.push(h.rolling_nm);
+                        }
+                        if with_overlap_offsets {
+                            out.offset.push(h.overlap_offset_m);
                         }
                     }
                 }
@@ -132,6 +152,7 @@ impl PairList {
             partner: Vec::with_capacity(total),
             shear_m: Vec::with_capacity(total),
             rolling_nm: Vec::with_capacity(if with_rolling_history { total } else { 0 }),
+            overlap_offset_m: Vec::with_capacity(if with_overlap_offsets { total } else { 0 }),
             reverse_offsets: vec![0; n + 1],
             ..PairList::default()
         };
@@ -145,6 +166,7 @@ impl PairList {
             list.partner.extend_from_slice(&c.partner);
             list.shear_m.extend_from_slice(&c.shear);
             list.rolling_nm.extend_from_slice(&c.rolling);
+            list.overlap_offset_m.extend_from_slice(&c.offset);
         }
         list.assign_cross_slots(n);
         list
@@ -186,33 +208,52 @@ impl PairList {
         }
     }
 
+    /// The overlap offset of the pair of slots `i` and `j`, m (zero when it is not listed or
+    /// has none).
+    pub fn overlap_offset(&self, i: usize, j: usize) -> f64 {
+        if self.overlap_offset_m.is_empty() {
+            return 0.0;
+        }
+        let find = |owner: usize, partner: usize| {
+            let seg = self.offsets[owner] as usize..self.offsets[owner + 1] as usize;
+            seg.into_iter()
+                .find(|&k| self.partner[k] as usize == partner)
+                .map(|k| self.overlap_offset_m[k])
+        };
+        find(i, j).or_else(|| find(j, i)).unwrap_or(0.0)
+    }
+
     /// Number of partner-buffer slots (crossing pairs).
     pub fn cross_count(&self) -> usize {
         self.reverse_slot.len()
     }
 
-    /// History of the pair (p, q) (current slots) in this (older) list: (shear, rolling), zero
-    /// when the pair was not listed. A pair stored the other way round has its history negated.
-    fn history_of(&self, p: usize, q: usize, new_to_old: Option<&[u32]>) -> (DVec3, DVec3) {
+    /// History of the pair (p, q) (current slots) in this (older) list, zero when the pair was
+    /// not listed. A pair stored the other way round has its vectors negated.
+    fn history_of(&self, p: usize, q: usize, new_to_old: Option<&[u32]>) -> PairHistory {
         let (po, qo) = match new_to_old {
             Some(map) => (map[p], map[q]),
             None => (p as u32, q as u32),
         };
         if po == NEW_SLOT || qo == NEW_SLOT || self.offsets.len() <= po.max(qo) as usize + 1 {
-            return (DVec3::ZERO, DVec3::ZERO);
+            return PairHistory::default();
         }
-        let rolling = |k: usize| self.rolling_nm.get(k).copied().unwrap_or(DVec3::ZERO);
+        let of = |k: usize, sign: f64| PairHistory {
+            shear_m: sign * self.shear_m[k],
+            rolling_nm: sign * self.rolling_nm.get(k).copied().unwrap_or(DVec3::ZERO),
+            overlap_offset_m: self.overlap_offset_m.get(k).copied().unwrap_or(0.0),
+        };
         let seg = |o: u32| self.offsets[o as usize] as usize..self.offsets[o as usize + 1] as usize;
         for k in seg(po) {
             if self.partner[k] == qo {
-                return (self.shear_m[k], rolling(k));
+                return of(k, 1.0);
             }
         }
         for k in seg(qo) {
             if self.partner[k] == po {
-                return (-self.shear_m[k], -rolling(k));
+                return of(k, -1.0);
             }
         }
-        (DVec3::ZERO, DVec3::ZERO)
+        PairHistory::default()
     }
 }
