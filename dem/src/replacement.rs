@@ -1,8 +1,9 @@
 //! The particle replacement of the Tavares model (PHYSICS.md §4): which particles break or take
 //! damage from the stressing energy of a force evaluation, where a broken particle's progeny goes
-//! inside its volume, how small the fragments start so that their overlaps store no more than
-//! the event released (they grow back as room and energy allow), and the fines ledger of what
-//! is too small to insert.
+//! inside its volume, which overlaps the fragments' contacts start at (those of one parent push
+//! each other only beyond the overlap they were inserted with), how small they start so that
+//! their overlaps with the neighbours and walls store no more than the event released (they
+//! grow back as room and energy allow), and the fines ledger of what is too small to insert.
 //!
 //! The particle laws (fracture energies, damage, t10, the progeny's sizes) are in
 //! [`crate::breakage`]; the solver calls this module after each force evaluation.
@@ -29,10 +30,10 @@ pub struct BreakageSpec {
 }
 
 /// Radius factors an event's fragments may be inserted with, largest first: they take the
-/// largest at which all the overlaps they start with (with each other, the parent's neighbours
-/// and walls, at full stiffness) store no more elastic energy than the event supplied the parent:
-/// its stressing energy E·m, at most what its contacts held. Their masses are those of their
-/// full sizes.
+/// largest at which their overlaps with the parent's neighbours and walls (at full stiffness;
+/// those with each other store nothing) hold no more elastic energy than the event supplied
+/// the parent: its stressing energy E·m, at most what its contacts held. Their masses are
+/// those of their full sizes.
 pub const FRAGMENT_SHRINK_FACTORS: [f64; 10] = [1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3];
 
 /// Every this many steps each shrunk fragment grows by [`GROWTH_PER_CHECK`] of its full radius
@@ -99,11 +100,10 @@ pub struct BreakageState {
     pub fragments: u64,
     /// Mass sent to the fines ledger, kg.
     pub fines_mass_kg: f64,
-    /// Events whose fragments, however placed and softened, started with more elastic energy
-    /// than the parent's contacts held (their excess is `excess_energy_j`).
+    /// Events whose fragments, even at the smallest shrink factor, started with more elastic
+    /// energy than their budget (their excess is `excess_energy_j`).
     pub over_budget_events: u64,
-    /// Elastic energy those events' fragments started with beyond what the parents' contacts
-    /// held, J.
+    /// Elastic energy those events' fragments started with beyond their budgets, J.
     pub excess_energy_j: f64,
     /// Elastic energy the fragments' growth added to their contacts, J.
     pub growth_energy_j: f64,
