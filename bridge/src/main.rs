@@ -86,6 +86,17 @@ enum Command {
         /// The feed's Blaine area, cm²/g: prints the product's, scaled by their surfaces.
         #[arg(long, value_name = "CM2_PER_G")]
         feed_blaine: Option<f64>,
+        /// Also run the Modified Torres & Casali model with the inputs of this TOML file
+        /// (data/torres-casali-pilot.toml) on the run's machine.
+        #[arg(long, value_name = "FILE.toml")]
+        mtc: Option<PathBuf>,
+        /// The operating gap the Torres & Casali model takes, mm (default: the run's).
+        #[arg(long, value_name = "MM", requires = "mtc")]
+        mtc_gap_mm: Option<f64>,
+        /// Calibrate the Torres & Casali densities on a test: its specific throughput
+        /// (t·s/(h·m³)) and specific energy (kWh/t), at the gap the model takes.
+        #[arg(long, value_name = "MDOT,ECS", requires = "mtc", value_delimiter = ',')]
+        mtc_calibrate: Option<Vec<f64>>,
     },
     /// Benchmarks.
     Bench {
@@ -221,7 +232,22 @@ fn dispatch(cli: Cli) -> Result<()> {
             s1e,
             fit_passing,
             feed_blaine,
-        } => pbm_command(&summary, &feed, s1e, fit_passing, feed_blaine),
+            mtc,
+            mtc_gap_mm,
+            mtc_calibrate,
+        } => {
+            pbm_command(&summary, &feed, s1e, fit_passing, feed_blaine)?;
+            match mtc {
+                Some(inputs) => torres_casali_command(
+                    &summary,
+                    &feed,
+                    &inputs,
+                    mtc_gap_mm,
+                    mtc_calibrate.as_deref(),
+                ),
+                None => Ok(()),
+            }
+        }
         Command::Bench { which } => match which {
             Bench::DenseBed {
                 peer,
@@ -446,6 +472,53 @@ fn check_command(path: &Path) -> Result<()> {
             c.settings.extrapolation
         );
     }
+    Ok(())
+}
+
+/// `hpgr pbm --mtc`: the Modified Torres & Casali model on a machine run's machine.
+fn torres_casali_command(
+    summary: &Path,
+    feed: &Path,
+    inputs: &Path,
+    gap_mm: Option<f64>,
+    calibrate: Option<&[f64]>,
+) -> Result<()> {
+    use hpgr_bridge::pbm;
+    let machine = pbm::read_machine_summary(summary)?;
+    let feed = pbm::FeedCurve::read(feed)?;
+    let mut inputs = pbm::read_torres_casali_inputs(inputs)?;
+    let gap_m = gap_mm.map_or(machine.gap_m, |g| 1e-3 * g);
+    if let Some(values) = calibrate {
+        let &[mdot, ecs] = values else {
+            bail!("--mtc-calibrate takes two values, MDOT,ECS; got {values:?}");
+        };
+        let op = pbm::torres_casali_operating_point(&machine, &inputs, gap_m);
+        let q_kg_per_s = mdot / 3.6 * op.roll_diameter_m * op.roll_length_m * op.speed_m_per_s;
+        let power_w = ecs * 3.6e3 * q_kg_per_s;
+        let (flake, bulk) =
+            pbm::calibrate_densities(&pbm::TorresCasali::SOURCE_FIT, &op, q_kg_per_s, power_w)?;
+        println!(
+            "Torres & Casali calibrated at {:.2} mm on {mdot} t·s/(h·m³) and {ecs} kWh/t: \
+             flake_density_kg_per_m3 = {flake:.1}, feed_bulk_density_kg_per_m3 = {bulk:.1}\n",
+            1e3 * gap_m
+        );
+        inputs.flake_density_kg_per_m3 = Some(flake);
+        inputs.feed_bulk_density_kg_per_m3 = Some(bulk);
+    }
+    let (classes, p) = pbm::predict_torres_casali(&machine, &feed, &inputs, gap_m)?;
+    let dlu = machine.roll_diameter_m * machine.roll_length_m * machine.speed_m_per_s;
+    println!(
+        "\nModified Torres & Casali at {:.2} mm: {:.2} t/h ({:.1} t·s/(h·m³)), {:.1} kW, \
+         {:.3} kWh/t; α_ip {:.2}°, edge δ {:.1} %; product {:.1} % passing 45 µm",
+        1e3 * gap_m,
+        p.throughput_t_per_h,
+        p.throughput_t_per_h / dlu,
+        p.power_kw,
+        p.power_kw / p.throughput_t_per_h,
+        p.compression_angle_rad.to_degrees(),
+        p.edge_percent,
+        100.0 * classes.passing(&p.product.product, pbm::FINENESS_SIZE_MM),
+    );
     Ok(())
 }
 

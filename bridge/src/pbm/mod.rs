@@ -8,6 +8,7 @@
 //! - [`reid`]: Reid's solution of dw_i/dτ = Σ_{j<i} b_ij k_j w_j − k_i w_i;
 //! - [`hybrid`]: the sections along the rolls, sharing out the DEM's power and throughput by its
 //!   force and flow profiles;
+//! - [`torres_casali`]: the Modified Torres & Casali model, the phenomenological comparison;
 //! - [`feed`]: a feed size distribution from a file;
 //! - [`predict`]: all of it on a machine run's summary (`hpgr pbm`).
 
@@ -18,14 +19,22 @@ pub mod predict;
 pub mod reid;
 pub mod selection;
 pub mod sizes;
+pub mod torres_casali;
 
 pub use breakage::KingBreakage;
 pub use feed::FeedCurve;
 pub use hybrid::{hybrid_product, HybridProduct, SectionInputs};
-pub use predict::{fit_s1e, predict, read_machine_summary, PbmSettings, Prediction};
+pub use predict::{
+    fit_s1e, predict, predict_torres_casali, read_machine_summary, read_torres_casali_inputs,
+    torres_casali_operating_point, PbmSettings, Prediction, TorresCasaliInputs,
+};
 pub use reid::ReidSolution;
 pub use selection::HerbstFuerstenau;
 pub use sizes::SizeClasses;
+pub use torres_casali::{
+    calibrate_densities, torres_casali_product, OperatingPoint, TorresCasali,
+    TorresCasaliPrediction,
+};
 
 /// The size the product's fineness is quoted at (percent passing), mm.
 pub const FINENESS_SIZE_MM: f64 = 0.045;

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use super::feed::FeedCurve;
 use super::{hybrid_product, pbm_err, HerbstFuerstenau, HybridProduct, KingBreakage, PbmError};
+use super::{torres_casali_product, OperatingPoint, TorresCasali, TorresCasaliPrediction};
 use super::{ReidSolution, SectionInputs, SizeClasses, FINENESS_SIZE_MM};
 use crate::machine::MachineSummary;
 
@@ -125,6 +126,82 @@ pub fn fit_s1e(
         }
     }
     Ok((0.5 * (lo + hi)).exp())
+}
+
+/// What the Modified Torres & Casali model needs beyond a run summary (`hpgr pbm --mtc FILE`,
+/// TOML): the quantities PHYSICS.md does not give.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TorresCasaliInputs {
+    /// U_max of the edge term, m/s.
+    pub max_speed_m_per_s: f64,
+    /// Flake density ρ_g, kg/m³ (optional when calibrated).
+    pub flake_density_kg_per_m3: Option<f64>,
+    /// Bulk density ρ_a of the feed where interparticle compression starts, kg/m³ (optional
+    /// when calibrated).
+    pub feed_bulk_density_kg_per_m3: Option<f64>,
+}
+
+/// Reads the Modified Torres & Casali inputs of `path`.
+pub fn read_torres_casali_inputs(path: &Path) -> Result<TorresCasaliInputs, PbmError> {
+    let name = format!("Torres & Casali inputs `{}`", path.display());
+    let text = std::fs::read_to_string(path).or_else(|e| pbm_err(&name, e.to_string()))?;
+    toml::from_str(&text).or_else(|e| pbm_err(&name, e.to_string()))
+}
+
+/// The Modified Torres & Casali model's throughput, power and product at `gap_m` on the machine
+/// of `summary` (its D, L, U and press force), with `inputs`' densities and `feed`; the product
+/// by the same breakage function as the hybrid model's and the selection function fitted with
+/// this model (PHYSICS.md §8).
+pub fn predict_torres_casali(
+    summary: &MachineSummary,
+    feed: &FeedCurve,
+    inputs: &TorresCasaliInputs,
+    gap_m: f64,
+) -> Result<(SizeClasses, TorresCasaliPrediction), PbmError> {
+    let missing = |key: &str| PbmError {
+        quantity: key.into(),
+        message: "not given: set it in the inputs file or calibrate (--mtc-calibrate)".into(),
+    };
+    if inputs.flake_density_kg_per_m3.is_none() {
+        return Err(missing("flake_density_kg_per_m3"));
+    }
+    if inputs.feed_bulk_density_kg_per_m3.is_none() {
+        return Err(missing("feed_bulk_density_kg_per_m3"));
+    }
+    let op = torres_casali_operating_point(summary, inputs, gap_m);
+    let (classes, fractions) = feed.classes()?;
+    let reid = ReidSolution::new(
+        &fractions,
+        &HerbstFuerstenau::TORRES_CASALI_FIT.rates_t_per_kwh(&classes),
+        &KingBreakage::SOURCE_FIT.matrix(&classes),
+    )?;
+    let prediction = torres_casali_product(
+        &TorresCasali::SOURCE_FIT,
+        &op,
+        &reid,
+        &summary.profile_bin_centres_m,
+    )?;
+    Ok((classes, prediction))
+}
+
+/// The operating point of the Modified Torres & Casali model on the machine of `summary` at
+/// `gap_m`, with densities still to be set.
+pub fn torres_casali_operating_point(
+    summary: &MachineSummary,
+    inputs: &TorresCasaliInputs,
+    gap_m: f64,
+) -> OperatingPoint {
+    OperatingPoint {
+        roll_diameter_m: summary.roll_diameter_m,
+        roll_length_m: summary.roll_length_m,
+        speed_m_per_s: summary.speed_m_per_s,
+        max_speed_m_per_s: inputs.max_speed_m_per_s,
+        force_n: summary.cylinder_force_n,
+        gap_m,
+        flake_density_kg_per_m3: inputs.flake_density_kg_per_m3.unwrap_or(f64::NAN),
+        feed_bulk_density_kg_per_m3: inputs.feed_bulk_density_kg_per_m3.unwrap_or(f64::NAN),
+    }
 }
 
 impl Prediction {

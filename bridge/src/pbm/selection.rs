@@ -26,6 +26,14 @@ impl HerbstFuerstenau {
         xi2: -0.190,
     };
 
+    /// The fit that goes with the Modified Torres & Casali model (PHYSICS.md §8): ξ1 −0.491,
+    /// ξ2 −0.191, s_1^E 0.260 t/kWh.
+    pub const TORRES_CASALI_FIT: HerbstFuerstenau = HerbstFuerstenau {
+        s1_t_per_kwh: 0.260,
+        xi1: -0.491,
+        xi2: -0.191,
+    };
+
     /// Checks s_1^E > 0 and finite ξ.
     pub fn validate(&self) -> Result<(), PbmError> {
         if !(self.s1_t_per_kwh.is_finite() && self.s1_t_per_kwh > 0.0) {
