@@ -90,7 +90,8 @@ struct Batch {
     /// Separation x_i − x_j (minimum image), by component, m.
     separation: [[f64; LANES]; 3],
     dist_sq: [f64; LANES],
-    /// Overlap at which the contact force starts, m (zero but for fragments of one parent).
+    /// Overlap at which the contact force starts, m (zero but where breakage inserted a
+    /// fragment overlapping).
     overlap_offset_m: [f64; LANES],
 }
 
@@ -165,8 +166,8 @@ pub fn owner_pass<
             let kl = k - pair_base;
             let mut offset_m = 0.0;
             if BREAKAGE && chunk.overlap_offset_m[kl] > 0.0 {
-                // Fragments of one parent: the offset follows the overlap down as they part,
-                // and they push each other only beyond it.
+                // A contact a breakage event started overlapped (see `PairList`): the offset
+                // follows the overlap down as the pair parts; the pair pushes only beyond it.
                 let overlap = rsum - dist_sq.sqrt();
                 offset_m = chunk.overlap_offset_m[kl].min(overlap.max(0.0));
                 chunk.overlap_offset_m[kl] = offset_m;

@@ -52,9 +52,10 @@ pub struct PairList {
     /// EPSD rolling spring torque on the owner, N·m (empty unless the EPSD model is on).
     pub rolling_nm: Vec<DVec3>,
     /// Overlap at which each pair's contact force starts, m (empty unless breakage is on):
-    /// zero, except for fragments of one parent, which are inserted overlapping and push each
-    /// other only beyond that overlap. It follows the overlap down as they separate and never
-    /// grows, so it stores no energy.
+    /// zero, except where a breakage event inserted a fragment overlapping (its siblings, and
+    /// the parent's neighbours beyond the parent's own overlap); the pair pushes only beyond
+    /// it. It follows the overlap down as the pair parts and never grows, so it stores no
+    /// energy.
     pub overlap_offset_m: Vec<f64>,
     /// Partner-buffer slot of each crossing pair ([`IN_CHUNK`] for the others).
     pub cross_slot: Vec<u32>,
