@@ -54,8 +54,8 @@ pub struct PairList {
     /// Overlap at which each pair's contact force starts, m (empty unless breakage is on):
     /// zero, except where a breakage event inserted a fragment overlapping (its siblings, and
     /// the parent's neighbours beyond the parent's own overlap); the pair pushes only beyond
-    /// it. It follows the overlap down as the pair parts and never grows, so it stores no
-    /// energy.
+    /// it. It follows the overlap down as the pair parts, and grows only with a shrunk
+    /// fragment's growth (by as much as the overlap), so it stores no energy.
     pub overlap_offset_m: Vec<f64>,
     /// Partner-buffer slot of each crossing pair ([`IN_CHUNK`] for the others).
     pub cross_slot: Vec<u32>,
