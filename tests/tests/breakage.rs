@@ -355,7 +355,7 @@ fn piston_and_die(breakage: bool, travel_m: f64) -> PistonRun {
 /// carries less load at the end than the bed of unbreakable particles.
 #[test]
 fn piston_and_die_compression_with_and_without_breakage() {
-    let travel_m = 10.0e-3;
+    let travel_m = 15.0e-3;
     let intact = piston_and_die(false, travel_m);
     let broken = piston_and_die(true, travel_m);
     println!("travel (mm)   force without breakage (kN)   with breakage (kN)");
