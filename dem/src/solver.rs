@@ -1055,8 +1055,11 @@ impl Dem {
                 .filter(|&j| j != i)
                 .filter_map(|j| {
                     let overlap = r + p.radius_m[j] - separation(p.position_m[j], x).length();
+                    if overlap <= 0.0 {
+                        return None;
+                    }
                     let offset = self.state.pairs.overlap_offset(i, j);
-                    (overlap > 0.0).then(|| Neighbour {
+                    Some(Neighbour {
                         slot: j,
                         overlap_cap_m: if offset > 0.0 {
                             (overlap - offset).max(0.0)
