@@ -78,21 +78,24 @@ pub struct PairLaw {
     /// stressing energy, PHYSICS.md §4): k_b/(k_a + k_b) with k = E/(1 − ν²), so the softer body
     /// takes the larger share.
     pub stressing_share: f64,
+    /// Factor on a contact's Hertz work in the stressing energy: 1, or (E*/E*_real)^{2/3} when
+    /// breakage counts it at a material's real modulus
+    /// ([`MaterialTable::count_stressing_at_modulus`]).
+    pub stressing_scale: f64,
 }
 
 impl PairLaw {
     /// The law between materials `a` and `b` with coefficients `c`.
     pub fn new(a: &Material, b: &Material, c: &Interaction) -> Self {
-        let inv_e_star = (1.0 - a.poisson_ratio.powi(2)) / a.youngs_modulus_pa
-            + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus_pa;
+        let inv_e_star = 1.0 / effective_modulus_pa(a, b);
         let inv_g_star = 2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio)
             / a.youngs_modulus_pa
             + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.youngs_modulus_pa;
         let e_star_pa = 1.0 / inv_e_star;
         let g_star_pa = 1.0 / inv_g_star;
-        let stiffness = |m: &Material| m.youngs_modulus_pa / (1.0 - m.poisson_ratio.powi(2));
         Self {
-            stressing_share: stiffness(b) / (stiffness(a) + stiffness(b)),
+            stressing_share: stressing_share(a, b),
+            stressing_scale: 1.0,
             e_star_pa,
             g_star_pa,
             damping_factor: -2.0 * (5.0f64 / 6.0).sqrt() * damping_beta(c.restitution),
@@ -102,6 +105,18 @@ impl PairLaw {
             rolling_friction: c.rolling_friction,
         }
     }
+}
+
+/// E* = 1 / [(1 − ν_a²)/E_a + (1 − ν_b²)/E_b], Pa.
+fn effective_modulus_pa(a: &Material, b: &Material) -> f64 {
+    1.0 / ((1.0 - a.poisson_ratio.powi(2)) / a.youngs_modulus_pa
+        + (1.0 - b.poisson_ratio.powi(2)) / b.youngs_modulus_pa)
+}
+
+/// k_b/(k_a + k_b), k = E/(1 − ν²): the share of a contact's elastic energy body `a` stores.
+fn stressing_share(a: &Material, b: &Material) -> f64 {
+    let stiffness = |m: &Material| m.youngs_modulus_pa / (1.0 - m.poisson_ratio.powi(2));
+    stiffness(b) / (stiffness(a) + stiffness(b))
 }
 
 /// β = ln e / √(ln² e + π²) (negative for e < 1, zero for e = 1).
@@ -167,6 +182,36 @@ impl MaterialTable {
             }
         }
         Ok(Self { materials, laws })
+    }
+
+    /// Counts the stressing energy of `material`'s contacts as if its Young's modulus were
+    /// `youngs_modulus_pa`, its real one where the scene softens it for a longer time step. A
+    /// Hertz contact carrying the force F stores W ∝ F^{5/3} E*^{−2/3}, so a softened contact
+    /// holds more energy at the same force than the real one: each law with the material
+    /// scales its work by (E*/E*_real)^{2/3} and shares it by the real stiffnesses. The
+    /// contact forces are unchanged.
+    pub fn count_stressing_at_modulus(&mut self, material: u16, youngs_modulus_pa: f64) {
+        let n = self.materials.len();
+        let real = |m: usize| Material {
+            youngs_modulus_pa: if m == material as usize {
+                youngs_modulus_pa
+            } else {
+                self.materials[m].youngs_modulus_pa
+            },
+            ..self.materials[m].clone()
+        };
+        for a in 0..n {
+            for b in 0..n {
+                if a != material as usize && b != material as usize {
+                    continue;
+                }
+                let (real_a, real_b) = (real(a), real(b));
+                let law = &mut self.laws[a * n + b];
+                law.stressing_share = stressing_share(&real_a, &real_b);
+                law.stressing_scale =
+                    (law.e_star_pa / effective_modulus_pa(&real_a, &real_b)).powf(2.0 / 3.0);
+            }
+        }
     }
 
     /// The materials, indexed by material id.

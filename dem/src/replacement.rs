@@ -27,13 +27,18 @@ pub struct BreakageSpec {
     pub parameters: TavaresParameters,
     /// Seed of the fracture energies and of the progeny's sizes and places.
     pub seed: u64,
+    /// The material's real Young's modulus, Pa, where the scene softens it for a longer time
+    /// step: the stressing energy is then counted as a contact of the real stiffness carrying
+    /// the same force would hold it (see [`crate::MaterialTable::count_stressing_at_modulus`]).
+    /// `None`: at the material's own modulus.
+    pub real_youngs_modulus_pa: Option<f64>,
 }
 
 /// Radius factors an event's fragments may be inserted with, largest first: they take the
 /// largest at which their overlaps with the parent's neighbours and walls (at full stiffness;
-/// those with each other store nothing) hold no more elastic energy than the event supplied
-/// the parent: its stressing energy E·m, at most what its contacts held. Their masses are
-/// those of their full sizes.
+/// those with each other store nothing) hold no more elastic energy than the parent's
+/// contacts held (the whole Hertz energy of each, both bodies' shares). Their masses are those
+/// of their full sizes.
 pub const FRAGMENT_SHRINK_FACTORS: [f64; 10] = [1.0, 0.95, 0.9, 0.85, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3];
 
 /// Every this many steps each shrunk fragment grows by [`GROWTH_PER_CHECK`] of its full radius

@@ -459,6 +459,13 @@ impl Dem {
         if self.breakage.is_some() {
             return Err(DemError::InvalidInput("breakage is already on".into()));
         }
+        if let Some(e) = spec.real_youngs_modulus_pa {
+            if !(e > 0.0 && e.is_finite()) {
+                return Err(DemError::InvalidInput(format!(
+                    "breakage: real_youngs_modulus_pa must be positive and finite, got {e}"
+                )));
+            }
+        }
         let t_r = self.rayleigh_time_s();
         if !t_r.is_finite() {
             return Err(DemError::InvalidInput(
@@ -466,6 +473,9 @@ impl Dem {
                  smallest particle)"
                     .into(),
             ));
+        }
+        if let Some(e) = spec.real_youngs_modulus_pa {
+            self.materials.count_stressing_at_modulus(spec.material, e);
         }
         self.breakage = Some(Breakage {
             spec,
@@ -1088,9 +1098,8 @@ impl Dem {
             full_radii.sort_by(|a, b| b.total_cmp(a));
             let place_radii: Vec<f64> = full_radii.iter().map(|rk| rk * r / (0.5 * d)).collect();
             let centres = replacement::place_in_parent(r, &place_radii, &mut bs.rng);
-            // The fragments start with no more elastic energy than the event supplied the
-            // parent (its stressing energy, at most what its contacts held), shrunk as far as
-            // that needs.
+            // The fragments start with no more elastic energy than the parent's contacts held,
+            // shrunk as far as that needs.
             let wall_list = &self.state.wall_list;
             let candidate_walls =
                 &wall_list.wall[wall_list.offsets[i] as usize..wall_list.offsets[i + 1] as usize];
@@ -1110,7 +1119,9 @@ impl Dem {
                 velocity_m_s: v,
                 spin_rad_s: w,
             };
-            let budget_j = (e * p.mass_kg[i]).min(contacts.energy_j(&sphere(r, x)));
+            // Both the budget and the fragments' energy are of whole contacts (both bodies'
+            // shares): a fragment that takes over a contact as the parent had it creates none.
+            let budget_j = contacts.energy_j(&sphere(r, x));
             let mut best: Option<(f64, f64)> = None;
             for &shrink in &FRAGMENT_SHRINK_FACTORS {
                 let trial: Vec<NewParticle> = centres

@@ -19,14 +19,15 @@ fn ore_breakage(seed: u64) -> BreakageSpec {
         material: ORE,
         parameters: PARAMETERS,
         seed,
+        real_youngs_modulus_pa: None,
     }
 }
 
 /// Share of a contact's elastic energy the ore takes against steel: k_steel/(k_ore + k_steel),
 /// k = E/(1 − ν²).
-fn ore_share_against_steel() -> f64 {
+fn ore_share_against_steel(ore: &hpgr_dem::Material) -> f64 {
     let k = |m: &hpgr_dem::Material| m.youngs_modulus_pa / (1.0 - m.poisson_ratio.powi(2));
-    k(&steel()) / (k(&ore()) + k(&steel()))
+    k(&steel()) / (k(ore) + k(&steel()))
 }
 
 /// Elastic energy of a Hertz contact, (8/15) E* √R* δ^{5/2}, J.
@@ -45,17 +46,31 @@ fn mass_with_ledger_kg(dem: &Dem) -> f64 {
 /// model's P(E) within the Kolmogorov–Smirnov bound 1.95/√N (0.1 % level) at every check.
 #[test]
 fn slow_compression_breaks_the_fraction_p_of_e() {
+    slow_compression(None, 0.1);
+}
+
+/// As [`slow_compression_breaks_the_fraction_p_of_e`], with the energy counted at a real ore
+/// modulus of 100 GPa (the scene's is 5 GPa): E(δ) = 2 s' (E*/E*')^{2/3} W(δ)/m, with E*' and
+/// the share s' of the real stiffnesses, while the contact force stays the softened one's. The
+/// particles then break at about twice the overlap, so the plate comes down twice as fast.
+#[test]
+fn slow_compression_counts_the_energy_at_the_real_modulus() {
+    slow_compression(Some(100.0e9), 0.2);
+}
+
+/// The slow compression test at the real ore modulus `real_youngs_modulus_pa` (None: the
+/// scene's), the plate coming down at `speed_m_s`.
+fn slow_compression(real_youngs_modulus_pa: Option<f64>, speed_m_s: f64) {
     const N_SIDE: usize = 18;
     const N: usize = N_SIDE * N_SIDE;
     const DIAMETER_M: f64 = 6.8e-3;
-    const SPEED_M_S: f64 = 0.1;
     let r = 0.5 * DIAMETER_M;
     let dt = 2.0e-6;
     let top_start_m = DIAMETER_M + 0.05e-3;
     let top = BodySpec {
         name: "plate".into(),
         state: BodyState {
-            velocity_m_s: DVec3::new(0.0, 0.0, -SPEED_M_S),
+            velocity_m_s: DVec3::new(0.0, 0.0, -speed_m_s),
             ..BodyState::at_rest(DVec3::new(0.0, 0.0, top_start_m))
         },
     };
@@ -76,10 +91,19 @@ fn slow_compression_breaks_the_fraction_p_of_e() {
             dem.add_particle(&sphere(r, ORE, x, DVec3::ZERO)).unwrap();
         }
     }
-    dem.enable_breakage(ore_breakage(11)).unwrap();
+    dem.enable_breakage(BreakageSpec {
+        real_youngs_modulus_pa,
+        ..ore_breakage(11)
+    })
+    .unwrap();
     let mass_kg = sphere_mass_kg(&ore(), r);
     let e_star = effective_modulus_pa(&ore(), &steel());
-    let share = ore_share_against_steel();
+    let real_ore = hpgr_dem::Material {
+        youngs_modulus_pa: real_youngs_modulus_pa.unwrap_or(ore().youngs_modulus_pa),
+        ..ore()
+    };
+    let counted_share = ore_share_against_steel(&real_ore)
+        * (e_star / effective_modulus_pa(&real_ore, &steel())).powf(2.0 / 3.0);
     let bound = 1.95 / (N as f64).sqrt();
     let h = 50.0 * dt;
     let initial_mass_kg = mass_with_ledger_kg(&dem);
@@ -88,8 +112,8 @@ fn slow_compression_breaks_the_fraction_p_of_e() {
     with_threads(1, || loop {
         dem.advance(h).unwrap();
         let t = dem.time_s();
-        let overlap_m = 0.5 * (DIAMETER_M - (top_start_m - SPEED_M_S * t));
-        let e = 2.0 * share * hertz_energy_j(e_star, r, overlap_m) / mass_kg;
+        let overlap_m = 0.5 * (DIAMETER_M - (top_start_m - speed_m_s * t));
+        let e = 2.0 * counted_share * hertz_energy_j(e_star, r, overlap_m) / mass_kg;
         let expected = PARAMETERS.fracture_probability(e, DIAMETER_M);
         let ids = &dem.particles().id;
         let intact = (0..N as u64).filter(|id| ids.contains(id)).count();

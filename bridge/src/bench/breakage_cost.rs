@@ -22,6 +22,7 @@ fn rate(bed: &[BedParticle], steps: u64, breakage: bool) -> Result<(f64, u64)> {
             material: 0,
             parameters: TavaresParameters::PELLET_FEED,
             seed: 1,
+            real_youngs_modulus_pa: None,
         })?;
     }
     // The first force evaluation and neighbour build are not part of the steady cost.

@@ -614,6 +614,7 @@ impl Scene {
                 material,
                 parameters,
                 seed: b.seed,
+                real_youngs_modulus_pa: b.real_youngs_modulus_pa,
             })
             .map_err(|e| ctx.err("breakage", e.to_string()))?;
         }

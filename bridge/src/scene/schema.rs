@@ -530,6 +530,10 @@ pub struct BreakageEntry {
     /// Seed of the fracture energies and the progeny.
     #[serde(default = "breakage_default::seed")]
     pub seed: u64,
+    /// The material's real Young's modulus, Pa, where `[[materials]]` softens it: the
+    /// stressing energy is counted at it (at the same contact forces). Unset: the material's.
+    #[serde(default)]
+    pub real_youngs_modulus_pa: Option<f64>,
 }
 
 /// The defaults of `[breakage]`: the pellet feed's parameters (PHYSICS.md §4).

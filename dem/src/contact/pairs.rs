@@ -353,8 +353,13 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
         let mut stressing_j = 0.0;
         if BREAKAGE {
             let overlap = lanes.overlap_m[l];
-            let work_j = (4.0 / 15.0) * lanes.normal_stiffness_n_per_m[l] * overlap * overlap;
-            let stressing_i = s.laws.law(pi.material, pj.material).stressing_share * work_j;
+            let law = s.laws.law(pi.material, pj.material);
+            let work_j = (4.0 / 15.0)
+                * lanes.normal_stiffness_n_per_m[l]
+                * overlap
+                * overlap
+                * law.stressing_scale;
+            let stressing_i = law.stressing_share * work_j;
             stressing_j = work_j - stressing_i;
             chunk.stressing_j[i_local] += stressing_i;
         }

@@ -59,7 +59,7 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE:
             let f = cf.normal_n * n + cf.tangential_n;
             if BREAKAGE {
                 let work_j = (4.0 / 15.0) * cf.normal_stiffness_n_per_m * t.overlap_m * t.overlap_m;
-                *stressing_j += law.stressing_share * work_j;
+                *stressing_j += law.stressing_share * law.stressing_scale * work_j;
             }
             let mut rolling_torque = DVec3::ZERO;
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
