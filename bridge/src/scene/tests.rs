@@ -424,4 +424,18 @@ fn breakage_names_its_material_and_checks_its_parameters() {
     ));
     assert_eq!(e.key(), "breakage", "{e}");
     assert!(e.to_string().contains("sigma"), "{e}");
+    let real = parse(&format!(
+        "{BASE}\n[breakage]\nmaterial = \"ore\"\nreal_youngs_modulus_pa = 1.0e11\n"
+    ))
+    .and_then(|s| s.build())
+    .unwrap();
+    assert_eq!(
+        real.dem.breakage().unwrap().real_youngs_modulus_pa,
+        Some(1.0e11)
+    );
+    let e = build_err(&format!(
+        "{BASE}\n[breakage]\nmaterial = \"ore\"\nreal_youngs_modulus_pa = -5.0\n"
+    ));
+    assert_eq!(e.key(), "breakage", "{e}");
+    assert!(e.to_string().contains("real_youngs_modulus_pa"), "{e}");
 }
