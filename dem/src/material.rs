@@ -87,11 +87,10 @@ pub struct PairLaw {
 impl PairLaw {
     /// The law between materials `a` and `b` with coefficients `c`.
     pub fn new(a: &Material, b: &Material, c: &Interaction) -> Self {
-        let inv_e_star = 1.0 / effective_modulus_pa(a, b);
         let inv_g_star = 2.0 * (2.0 - a.poisson_ratio) * (1.0 + a.poisson_ratio)
             / a.youngs_modulus_pa
             + 2.0 * (2.0 - b.poisson_ratio) * (1.0 + b.poisson_ratio) / b.youngs_modulus_pa;
-        let e_star_pa = 1.0 / inv_e_star;
+        let e_star_pa = effective_modulus_pa(a, b);
         let g_star_pa = 1.0 / inv_g_star;
         Self {
             stressing_share: stressing_share(a, b),
