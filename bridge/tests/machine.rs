@@ -144,6 +144,32 @@ fn the_generated_pilot_follows_its_settings() {
     assert!((slice_layout.bin_width_m * 4.0 - 0.024).abs() < 1e-15);
 }
 
+/// A short roll's bypass sensors reach past its cheek plates: the 11 mm clearance and two 8 mm
+/// feed diameters beyond each 24 mm half-length, where 1.25 L would end 6 mm past the roll.
+#[test]
+fn a_short_roll_counts_its_bypass() {
+    let scene = Scene::load(&scenes_dir().join("pilot-base-breakage-ends.toml")).unwrap();
+    let machine = scene.file.machine.clone().unwrap();
+    let (file, layout) = expand(&scene.file, &machine, Generation::default()).unwrap();
+    let bypass = file
+        .outlets
+        .iter()
+        .find(|o| o.name == OUTLETS_BYPASS[1])
+        .unwrap()
+        .region
+        .box_
+        .clone()
+        .unwrap();
+    let (from_m, to_m) = (bypass.min_m[1], bypass.max_m[1]);
+    assert!(
+        (from_m - 0.024).abs() < 1e-12 && (to_m - 0.051).abs() < 1e-12,
+        "{from_m}..{to_m}"
+    );
+    // The profile bins span the same 102 mm.
+    assert_eq!(layout.bins, 18);
+    assert!((layout.bins_start_m + 0.5 * 18.0 * 0.0057).abs() < 1e-12);
+}
+
 #[test]
 fn worn_rolls_follow_their_profile() {
     let scene = Scene::load(&scenes_dir().join("pilot-wear-parabolic-2.5.toml")).unwrap();
@@ -237,6 +263,9 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     machine.quick.slice_width_mm = 16.0;
     // About 0.3 kg in the slice: enough to load the rolls, few particles.
     machine.hopper.fill_mass_kg = 0.3 / share;
+    // A roll held for the whole run (pilot-base-breakage-ends) is released when the feed is in
+    // the nip, as by default: this test is of the slice's sanity, not of the scene's study.
+    machine.press.release_s = None;
     let zero_gap_m = 1e-3 * machine.rolls.zero_gap_mm;
     let mut built = scene.build_with(Generation { quick: true }).unwrap();
     let until_s = built.machine.as_ref().unwrap().release_s + 0.05;

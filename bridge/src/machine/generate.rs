@@ -35,7 +35,8 @@ pub const FEED_DS: &str = "feed_ds";
 pub const FEED_NDS: &str = "feed_nds";
 /// The outlet under the rolls' width: the "rolls" throughput sensor.
 pub const OUTLET_ROLLS: &str = "sensor_rolls";
-/// The outlets beside it, to 1.25 L: with the rolls' one, the "total" sensor.
+/// The outlets beside it, to 1.25 L (wider for a short roll): with the rolls'
+/// one, the "total" sensor.
 pub const OUTLETS_BYPASS: [&str; 2] = ["sensor_bypass_ds", "sensor_bypass_nds"];
 /// The outlet under everything else (what falls wider than the sensors).
 pub const OUTLET_SPILL: &str = "spill";
@@ -400,6 +401,10 @@ pub fn expand(
     let flange_height_m = positive("confinement.flange_height_mm", c.flange_height_mm)? * mm;
     let flanges = c.kind == ConfinementKind::Flanges && slice_m.is_none();
     let groove = cheek_plate_groove(c, radius_m, gap0_m)?;
+    // Half-width of the "total" sensor and the profiles: 1.25 L, and at least the clearance and
+    // two feed diameters beyond each roll end, so that a short roll's bypass is not spilled.
+    let total_half_m =
+        0.5 * full_length_m + (0.125 * full_length_m).max(clearance_m + 2.0 * d_max_m);
     // Flange studs: the rolls' studs, on the band from the roll's envelope to the rim.
     let flange_studs = if c.flange_studs {
         if c.kind != ConfinementKind::Flanges {
@@ -833,7 +838,8 @@ pub fn expand(
     }
 
     // The throughput sensors: outlets at the sensor depth, as wide as the rolls ("rolls") and to
-    // 1.25 L ("total" with the bypass on either side); everything wider falls into the spill.
+    // 1.25 L or more ("total" with the bypass on either side); everything wider falls into the
+    // spill.
     let s = &m.sensors;
     let depth_m = positive("sensors.throughput_depth_mm", s.throughput_depth_mm)? * mm;
     let band_m = 0.05;
@@ -862,10 +868,9 @@ pub fn expand(
         z_sensor,
     ));
     if slice_m.is_none() {
-        let total_half = 0.625 * full_length_m;
         out.outlets.push(outlet(
             OUTLETS_BYPASS[0],
-            -total_half,
+            -total_half_m,
             -rolls_half,
             z_sensor - band_m,
             z_sensor,
@@ -873,7 +878,7 @@ pub fn expand(
         out.outlets.push(outlet(
             OUTLETS_BYPASS[1],
             rolls_half,
-            total_half,
+            total_half_m,
             z_sensor - band_m,
             z_sensor,
         ));
@@ -996,7 +1001,8 @@ pub fn expand(
         out.simulation.duration_s = positive("quick.duration_s", m.quick.duration_s)?;
     }
 
-    // Profile bins: 1.25 L centred (the flow profile shows the bypass), or the slice.
+    // Profile bins: the "total" sensor's width centred (the flow profile shows the bypass), or the
+    // slice.
     let bin_target_m = positive("sensors.bin_width_mm", s.bin_width_mm)? * mm;
     let (bins, bin_width_m) = match slice_m {
         Some(w) => {
@@ -1004,7 +1010,7 @@ pub fn expand(
             (n, w / n as f64)
         }
         None => (
-            (1.25 * full_length_m / bin_target_m).ceil() as usize,
+            (2.0 * total_half_m / bin_target_m).ceil() as usize,
             bin_target_m,
         ),
     };

@@ -2,7 +2,8 @@
 //! `sensors.sample_interval_s`:
 //!
 //! - throughput: the mass removed by the sensor outlets 250 mm below the gap, as wide as the rolls
-//!   ("rolls") and 1.25 L wide ("total"; bypass = total − rolls), over the block;
+//!   ("rolls") and 1.25 L wide, or wider for a short roll ("total"; bypass = total − rolls), over
+//!   the block;
 //! - power per roll: −(torque about the roll axis) × spin, rolling resistance excluded;
 //! - the working gap at each end, from the floating roll's pose;
 //! - the axial compressive-force profiles: the DEM's force profile (the particles' contact forces

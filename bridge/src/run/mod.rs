@@ -161,7 +161,8 @@ pub struct RunSummary {
     pub scene: String,
     /// DEM steps taken by this run.
     pub steps: u64,
-    /// Time step, s.
+    /// Time step at the start, s (with breakage it follows the smallest particle: see
+    /// `breakage.dt_end_s`).
     pub dt_s: f64,
     /// Simulated time at the end, s.
     pub simulated_time_s: f64,
