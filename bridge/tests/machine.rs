@@ -11,7 +11,8 @@ use hpgr_bridge::machine::generate::{
 };
 use hpgr_bridge::machine::{expand, Generation};
 use hpgr_bridge::run::{run, RunOptions, RunSummary};
-use hpgr_bridge::scene::{BuiltScene, Scene};
+use hpgr_bridge::scene::schema::BoxEntry;
+use hpgr_bridge::scene::{BuiltScene, Scene, SceneFile};
 use hpgr_dem::{Region, Wrench};
 
 fn scenes_dir() -> PathBuf {
@@ -48,6 +49,12 @@ fn run_past_release_on_one_thread(built: &mut BuiltScene, name: &str, after_s: f
                 },
             )
         })
+}
+
+/// The box of the generated outlet `name`.
+fn outlet_box(file: &SceneFile, name: &str) -> BoxEntry {
+    let outlet = file.outlets.iter().find(|o| o.name == name).unwrap();
+    outlet.region.box_.clone().unwrap()
 }
 
 fn pilot() -> Scene {
@@ -96,22 +103,12 @@ fn the_generated_pilot_follows_its_settings() {
         .all(|v| (v[1] - 0.171).abs() < 1e-12));
     // The sensors 250 mm below the gap: the rolls' one as wide as the rolls, the bypass ones to
     // 1.25 L.
-    let outlet = |name: &str| {
-        file.outlets
-            .iter()
-            .find(|o| o.name == name)
-            .unwrap()
-            .region
-            .box_
-            .clone()
-            .unwrap()
-    };
-    let rolls = outlet(OUTLET_ROLLS);
+    let rolls = outlet_box(&file, OUTLET_ROLLS);
     assert_eq!(
         (rolls.min_m[1], rolls.max_m[1], rolls.max_m[2]),
         (-0.16, 0.16, -0.25)
     );
-    let bypass = outlet(OUTLETS_BYPASS[1]);
+    let bypass = outlet_box(&file, OUTLETS_BYPASS[1]);
     assert_eq!((bypass.min_m[1], bypass.max_m[1]), (0.16, 0.2));
     // F = SF D L on constant cylinders, the assumed 3 t roll, the 1 mm zero gap.
     let cylinders = file.hydraulics.as_ref().unwrap().constant.as_ref().unwrap();
@@ -151,15 +148,7 @@ fn a_short_roll_counts_its_bypass() {
     let scene = Scene::load(&scenes_dir().join("pilot-base-breakage-ends.toml")).unwrap();
     let machine = scene.file.machine.clone().unwrap();
     let (file, layout) = expand(&scene.file, &machine, Generation::default()).unwrap();
-    let bypass = file
-        .outlets
-        .iter()
-        .find(|o| o.name == OUTLETS_BYPASS[1])
-        .unwrap()
-        .region
-        .box_
-        .clone()
-        .unwrap();
+    let bypass = outlet_box(&file, OUTLETS_BYPASS[1]);
     let (from_m, to_m) = (bypass.min_m[1], bypass.max_m[1]);
     assert!(
         (from_m - 0.024).abs() < 1e-12 && (to_m - 0.051).abs() < 1e-12,

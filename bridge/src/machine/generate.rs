@@ -35,8 +35,8 @@ pub const FEED_DS: &str = "feed_ds";
 pub const FEED_NDS: &str = "feed_nds";
 /// The outlet under the rolls' width: the "rolls" throughput sensor.
 pub const OUTLET_ROLLS: &str = "sensor_rolls";
-/// The outlets beside it, to 1.25 L (wider for a short roll): with the rolls'
-/// one, the "total" sensor.
+/// The outlets beside it, to 1.25 L (wider on a short roll): with the rolls' one, the "total"
+/// sensor.
 pub const OUTLETS_BYPASS: [&str; 2] = ["sensor_bypass_ds", "sensor_bypass_nds"];
 /// The outlet under everything else (what falls wider than the sensors).
 pub const OUTLET_SPILL: &str = "spill";
