@@ -7,9 +7,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use hpgr_bridge::record::{
-    first_difference, info, read_scalar_channels, scene, DifferenceKind, LogLevel, RecordError,
-    Recorder, RunMetadata, ScalarChannel, Transform, TOPIC_LOG, TOPIC_PARTICLES, TOPIC_SCENE,
-    TOPIC_TF,
+    first_difference, info, read_particle_snapshots, read_scalar_channels, scene, DifferenceKind,
+    LogLevel, RecordError, Recorder, RunMetadata, ScalarChannel, Transform, TOPIC_LOG,
+    TOPIC_PARTICLES, TOPIC_SCENE, TOPIC_TF,
 };
 
 /// A fresh path for a test's recording.
@@ -702,5 +702,37 @@ fn the_python_checker_catches_bad_files() {
         "/s message 0",
     ] {
         assert!(stderr.contains(expected), "{expected:?} in\n{stderr}");
+    }
+}
+
+/// Particle snapshots read back as written (to `float32`), those in the time range only.
+#[test]
+fn particle_snapshots_read_back() {
+    let path = out_path("particles");
+    let mut recorder = Recorder::create(&path, &metadata()).unwrap();
+    let snapshot = |k: u64| -> (Vec<[f64; 3]>, Vec<f64>) {
+        let centres = (0..1000)
+            .map(|i| [i as f64 * 1e-3, k as f64 * 0.1, -(i as f64) * 2e-4])
+            .collect();
+        (centres, (0..1000).map(|i| 1e-3 + i as f64 * 1e-6).collect())
+    };
+    for k in 0..4u64 {
+        let (c, r) = snapshot(k);
+        recorder
+            .write_particles(k * 50_000_000, "world", &c, &r)
+            .unwrap();
+    }
+    recorder.finish().unwrap();
+    let read = read_particle_snapshots(&path, 50_000_000, 100_000_000).unwrap();
+    assert_eq!(read.len(), 2);
+    for (s, k) in read.iter().zip(1..) {
+        assert_eq!(s.time_ns, k * 50_000_000);
+        let (c, r) = snapshot(k);
+        let as_f32 = |v: f64| f64::from(v as f32);
+        assert_eq!(
+            s.centres_m,
+            c.iter().map(|p| p.map(as_f32)).collect::<Vec<_>>()
+        );
+        assert_eq!(s.radii_m, r.iter().map(|&v| as_f32(v)).collect::<Vec<_>>());
     }
 }

@@ -247,7 +247,7 @@ fn report_of_a_machine_run() {
         assert!(md.contains(row), "summary.md lacks {row:?}:\n{md}");
     }
     assert!(md.contains("steady window 0.400–0.900 s"), "{md}");
-    for file in &REPORT_FILES[..5] {
+    for file in &REPORT_FILES[..6] {
         assert!(md.contains(&format!("]({file})")), "no image {file}:\n{md}");
     }
     assert!(!md.contains("missing"), "{md}");
@@ -296,7 +296,7 @@ fn a_failed_run_without_summary_still_gets_its_plots() {
     record(&recording, SENSORS_TOPIC, &fields, None);
     let out = dir.join("report");
     let written = write_report(&recording, &out).unwrap();
-    assert_eq!(written.len(), 6);
+    assert_eq!(written.len(), 7);
     for path in &written[..3] {
         let svg = read_svg(path);
         assert!(
@@ -305,7 +305,7 @@ fn a_failed_run_without_summary_still_gets_its_plots() {
             path.display()
         );
     }
-    for path in &written[3..5] {
+    for path in &written[3..6] {
         read_svg(path);
     }
     let gap = read_svg(&out.join("gap.svg"));
@@ -373,4 +373,147 @@ fn the_command_line_prints_the_files() {
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(stderr.contains("absent.mcap"), "{stderr}");
+}
+
+/// The pilot's rolls (scenes/pilot-base.toml: R 500 mm to the stud tips, studs 5 mm high
+/// covering 35 %, g0 5 mm) at a 6 mm gap: the width particles may fill at height `z_m`, less
+/// (`free`) or with (`!free`) the studs' share of the stud layers taken out, m.
+fn pilot_width_m(z_m: f64, free: bool) -> f64 {
+    let (r, rb, gap) = (0.5f64, 0.495f64, 0.006);
+    let base = gap + 2.0 * (r - (rb * rb - z_m * z_m).sqrt());
+    let layer = (r * r - z_m * z_m).sqrt() - (rb * rb - z_m * z_m).sqrt();
+    if free {
+        base - 0.7 * layer
+    } else {
+        base
+    }
+}
+
+/// Spheres of diameter `a_m` on a lattice filling the space between the pilot's roll bases
+/// (pitch `a_m`, stretched along x to a whole number per row) for z in [−30, 80] mm and
+/// |y| < `half_length_m`, shifted along y by `y_shift_m`.
+fn pilot_lattice(a_m: f64, half_length_m: f64, y_shift_m: f64) -> (Vec<[f64; 3]>, Vec<f64>) {
+    let mut centres = Vec::new();
+    let rows = (0.11 / a_m).round() as usize;
+    for iz in 0..rows {
+        let z = -0.03 + (iz as f64 + 0.5) * a_m;
+        let width = pilot_width_m(z, false);
+        // The fixed roll's base at x = −(R + g0/2) + √(Rb² − z²).
+        let x0 = -0.5025 + (0.495f64.powi(2) - z * z).sqrt();
+        let nx = (width / a_m).round() as usize;
+        for ix in 0..nx {
+            for iy in 0..(2.0 * half_length_m / a_m).round() as usize {
+                let y = -half_length_m + (iy as f64 + 0.5) * a_m + y_shift_m;
+                centres.push([x0 + (ix as f64 + 0.5) * width / nx as f64, y, z]);
+            }
+        }
+    }
+    let radii = vec![0.5 * a_m; centres.len()];
+    (centres, radii)
+}
+
+/// The nip's solid fraction through `hpgr report`'s whole path: the recorded scene's rolls, the
+/// snapshots of the steady window only, particles beyond the roll length left out.
+#[test]
+fn the_bed_in_the_nip_of_a_recorded_lattice() {
+    let dir = test_dir("nip");
+    let recording = dir.join("run.mcap");
+    let scene = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/pilot-base.toml"
+    ))
+    .unwrap();
+    let (length, a) = (0.004, 0.5e-3);
+    // The throughput between the rolls that a bed of solid fraction 0.5 passing the 6 mm gap at
+    // 0.5 m/s carries: ρ U L (g + 2 h (1 − 0.35)) / 2.
+    let throughput = 0.5 * 3011.0 * 0.5 * length * (0.006 + 2.0 * 0.005 * 0.65);
+    let summary = MachineSummary {
+        roll_diameter_m: 1.0,
+        roll_length_m: length,
+        speed_m_per_s: 0.5,
+        throughput_rolls_kg_per_s: throughput,
+        gap_m: 0.006,
+        ..summary()
+    };
+    let mut metadata = RunMetadata::new();
+    metadata
+        .insert("scene", scene)
+        .insert("scene_file", "pilot-base.toml");
+    let mut recorder = Recorder::create(&recording, &metadata).unwrap();
+    let channel = recorder
+        .add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)
+        .unwrap();
+    let (inside, inside_radii) = pilot_lattice(a, 0.5 * length, 0.0);
+    // The same lattice beyond the roll length, and a denser one before the window.
+    let (mut both, mut both_radii) = pilot_lattice(a, 0.5 * length, length);
+    both.extend_from_slice(&inside);
+    both_radii.extend_from_slice(&inside_radii);
+    let (dense, dense_radii) = pilot_lattice(0.5 * a, 0.5 * length, 0.0);
+    let dense_radii: Vec<f64> = dense_radii.iter().map(|r| 2.0 * r).collect();
+    for i in 0..=100u64 {
+        let t_ns = i * 10_000_000;
+        let values: Vec<f64> = SENSOR_FIELDS
+            .iter()
+            .map(|&f| if f == "gap_m" { 0.006 } else { 1.0 })
+            .collect();
+        recorder.write_scalars(channel, t_ns, &values).unwrap();
+        match i {
+            20 => recorder
+                .write_particles(t_ns, "world", &dense, &dense_radii)
+                .unwrap(),
+            50 | 70 => recorder
+                .write_particles(t_ns, "world", &both, &both_radii)
+                .unwrap(),
+            _ => {}
+        }
+    }
+    let entries = BTreeMap::from([(
+        SUMMARY_JSON_KEY.to_string(),
+        serde_json::to_string(&summary).unwrap(),
+    )]);
+    recorder
+        .add_metadata(MACHINE_METADATA_NAME, &entries)
+        .unwrap();
+    recorder.finish().unwrap();
+
+    let out = dir.join("report");
+    write_report(&recording, &out).unwrap();
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("over 2 particle snapshots"), "{md}");
+    assert!(
+        md.contains("implies a solid fraction of **0.500** at the gap"),
+        "{md}"
+    );
+    // The band at the gap: π/6 of the volume between the bases, over the free volume (midpoint
+    // sums of the closed forms). The lattice's rows hold whole spheres: ≤ a/(2 × 16 mm) = 1.6 %.
+    let (mut between_bases, mut free) = (0.0, 0.0);
+    for i in 0..1000 {
+        let z = -0.005 + (i as f64 + 0.5) * 1e-5;
+        between_bases += pilot_width_m(z, false);
+        free += pilot_width_m(z, true);
+    }
+    let expected = std::f64::consts::PI / 6.0 * between_bases / free;
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| 0 |"))
+        .expect("the table has the band at the gap");
+    let at_gap: f64 = row
+        .trim_matches('|')
+        .split('|')
+        .nth(1)
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        (at_gap / expected - 1.0).abs() < 0.02,
+        "{at_gap} against {expected}"
+    );
+    // Nothing above the lattice (80 mm): the band at 160 mm is empty.
+    assert!(md.contains("| 160 | 0.000 |"), "{md}");
+    let svg = read_svg(&out.join("nip_solid_fraction.svg"));
+    assert!(
+        polyline_points(&svg).contains(&21),
+        "a curve of the 21 bands: {svg}"
+    );
 }

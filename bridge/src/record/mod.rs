@@ -52,7 +52,7 @@ mod writer;
 pub use compare::{first_difference, Difference, DifferenceKind};
 pub use error::RecordError;
 pub use info::{info, AttachmentInfo, ChannelInfo, MetadataInfo, RecordingInfo};
-pub use read::{read_scalar_channels, ScalarSeries};
+pub use read::{read_particle_snapshots, read_scalar_channels, ParticleSnapshot, ScalarSeries};
 pub use writer::{
     LogLevel, RecordSummary, Recorder, RunAttachment, RunMetadata, ScalarChannel, Transform,
     CHUNK_SIZE_BYTES, RUN_METADATA_NAME, SCALAR_CHANNEL_KIND, SCALAR_CHANNEL_KIND_KEY, TOPIC_LOG,

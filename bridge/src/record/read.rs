@@ -115,6 +115,17 @@ pub(crate) fn open(path: &Path) -> Result<File, RecordError> {
     Ok(file)
 }
 
+/// The longest record a [`scan`] accepts from a file of `size` bytes: the file's size, or
+/// [`MIN_RECORD_LENGTH_LIMIT_BYTES`] when larger, since a message decompressed from a chunk may
+/// be longer than the whole compressed file. The limit keeps a damaged length field from
+/// allocating without bound.
+fn record_length_limit(size: u64) -> usize {
+    usize::try_from(size.max(MIN_RECORD_LENGTH_LIMIT_BYTES)).unwrap_or(usize::MAX)
+}
+
+/// See [`record_length_limit`]: a snapshot of 16 million particles.
+const MIN_RECORD_LENGTH_LIMIT_BYTES: u64 = 256 * 1024 * 1024;
+
 /// Reads the data section of the recording at `path` from its start, chunks decompressed and
 /// their CRCs checked, handing each record to `visitor`, up to the data end record or to where the
 /// file is cut. Errors of the visitor and I/O errors are returned; a cut or damaged record ends
@@ -133,7 +144,7 @@ pub(crate) fn scan(path: &Path, visitor: &mut impl Visitor) -> Result<ScanEnd, R
             .with_emit_chunks(false)
             .with_validate_chunk_crcs(true)
             .with_skip_end_magic(true)
-            .with_record_length_limit(usize::try_from(size).unwrap_or(usize::MAX)),
+            .with_record_length_limit(record_length_limit(size)),
     );
     while let Some(event) = reader.next_event() {
         match event {
@@ -320,4 +331,117 @@ pub fn read_scalar_channels(path: &Path) -> Result<BTreeMap<String, ScalarSeries
     };
     scan(path, &mut reader)?;
     Ok(reader.series)
+}
+
+/// One particle snapshot read back from [`TOPIC_PARTICLES`](super::TOPIC_PARTICLES).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParticleSnapshot {
+    /// Its log time, ns (simulated time).
+    pub time_ns: u64,
+    /// The particles' centres, m (as recorded: `float32`).
+    pub centres_m: Vec<[f64; 3]>,
+    /// Their radii, m.
+    pub radii_m: Vec<f64>,
+}
+
+/// Reads the particle snapshots whose log time lies in `[from_ns, to_ns]` from the recording at
+/// `path` (finished or cut), in file order. Each `foxglove.PointCloud` must have the `float32`
+/// fields `x`, `y`, `z` and `radius` that [`Recorder::write_particles`](super::Recorder)
+/// writes; the fields are found by name in each message.
+pub fn read_particle_snapshots(
+    path: &Path,
+    from_ns: u64,
+    to_ns: u64,
+) -> Result<Vec<ParticleSnapshot>, RecordError> {
+    struct Reader<'p> {
+        path: &'p Path,
+        from_ns: u64,
+        to_ns: u64,
+        channel_id: Option<u16>,
+        snapshots: Vec<ParticleSnapshot>,
+    }
+    impl Visitor for Reader<'_> {
+        fn channel(&mut self, channel: &mcap::records::Channel) -> Result<(), RecordError> {
+            if channel.topic == super::TOPIC_PARTICLES {
+                self.channel_id = Some(channel.id);
+            }
+            Ok(())
+        }
+
+        fn message(&mut self, header: &MessageHeader, data: &[u8]) -> Result<(), RecordError> {
+            if Some(header.channel_id) != self.channel_id
+                || !(self.from_ns..=self.to_ns).contains(&header.log_time)
+            {
+                return Ok(());
+            }
+            let snapshot =
+                decode_particles(header.log_time, data).map_err(|reason| RecordError::Decode {
+                    path: self.path.to_path_buf(),
+                    topic: super::TOPIC_PARTICLES.to_string(),
+                    reason: format!("message at {} ns: {reason}", header.log_time),
+                })?;
+            self.snapshots.push(snapshot);
+            Ok(())
+        }
+    }
+
+    let mut reader = Reader {
+        path,
+        from_ns,
+        to_ns,
+        channel_id: None,
+        snapshots: Vec::new(),
+    };
+    scan(path, &mut reader)?;
+    Ok(reader.snapshots)
+}
+
+/// One `foxglove.PointCloud` of particles decoded.
+fn decode_particles(time_ns: u64, data: &[u8]) -> Result<ParticleSnapshot, String> {
+    use foxglove::messages::{packed_element_field::NumericType, PointCloud};
+    use prost::Message;
+
+    let cloud = PointCloud::decode(data).map_err(|e| e.to_string())?;
+    let stride = cloud.point_stride as usize;
+    if stride == 0 {
+        return Err("the point stride is 0".into());
+    }
+    let offset = |name: &str| -> Result<usize, String> {
+        let field = cloud
+            .fields
+            .iter()
+            .find(|f| f.name == name)
+            .ok_or_else(|| format!("the point cloud has no field {name:?}"))?;
+        if field.r#type != NumericType::Float32 as i32 {
+            return Err(format!("field {name:?} is not float32"));
+        }
+        let offset = field.offset as usize;
+        if offset + 4 > stride {
+            return Err(format!(
+                "field {name:?} at offset {offset} does not fit the point stride {stride}"
+            ));
+        }
+        Ok(offset)
+    };
+    let [x, y, z, radius] = [offset("x")?, offset("y")?, offset("z")?, offset("radius")?];
+    if cloud.data.len() % stride != 0 {
+        return Err(format!(
+            "{} bytes of point data are not a whole number of {stride}-byte points",
+            cloud.data.len()
+        ));
+    }
+    let points = cloud.data.chunks_exact(stride);
+    let f32_at = |point: &[u8], offset: usize| {
+        f64::from(f32::from_le_bytes(
+            point[offset..offset + 4].try_into().expect("4 bytes"),
+        ))
+    };
+    Ok(ParticleSnapshot {
+        time_ns,
+        centres_m: points
+            .clone()
+            .map(|p| [f32_at(p, x), f32_at(p, y), f32_at(p, z)])
+            .collect(),
+        radii_m: points.map(|p| f32_at(p, radius)).collect(),
+    })
 }

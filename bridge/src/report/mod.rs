@@ -4,14 +4,18 @@
 //! The recording must hold the machine's sensors on [`SENSORS_TOPIC`] (one `double` field per
 //! value, SI units); the summary over the steady window comes from the [`MACHINE_METADATA_NAME`]
 //! metadata record (key [`SUMMARY_JSON_KEY`], the JSON of [`MachineSummary`]), which a run that
-//! failed may lack. [`write_report`] writes [`REPORT_FILES`] into the output folder.
+//! failed may lack. [`write_report`] writes [`REPORT_FILES`] into the output folder. The bed's
+//! solid fraction in the nip ([`nip`]) comes from the particle snapshots of the steady window,
+//! with the rolls of the scene recorded with the run.
 
+mod nip;
 mod plot;
 
 use std::path::{Path, PathBuf};
 
 use crate::machine::MachineSummary;
-use crate::record::{self, RecordError, RecordingInfo, ScalarSeries};
+use crate::record::{self, RecordError, RecordingInfo, ScalarSeries, RUN_METADATA_NAME};
+use nip::{NipGeometry, NipProfile};
 use plot::{Curve, LinePlot};
 
 /// The scalar channel of the machine's sensors (SI units).
@@ -24,13 +28,15 @@ pub const SUMMARY_JSON_KEY: &str = "summary_json";
 
 /// The files [`write_report`] writes, in this order: the gap (mm), the power (kW) and the
 /// throughput (t/h) against time (s), the force (kN) and the mass flow (t/h) per bin against the
-/// axial position (mm), and the Markdown summary.
-pub const REPORT_FILES: [&str; 6] = [
+/// axial position (mm), the bed's solid fraction against the height above the gap (mm), and the
+/// Markdown summary.
+pub const REPORT_FILES: [&str; 7] = [
     "gap.svg",
     "power.svg",
     "throughput.svg",
     "force_profile.svg",
     "flow_profile.svg",
+    "nip_solid_fraction.svg",
     "summary.md",
 ];
 
@@ -107,7 +113,8 @@ pub fn write_report(recording: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Re
         action: "creating the output folder",
         source,
     })?;
-    let plots = plots(sensors, summary.as_ref().ok());
+    let nip = nip_measurement(recording, &info, sensors, summary.as_ref().ok())?;
+    let plots = plots(sensors, summary.as_ref().ok(), nip.as_ref().ok());
     let mut written = Vec::with_capacity(REPORT_FILES.len());
     for (name, plot) in REPORT_FILES.iter().zip(&plots) {
         let path = out_dir.join(name);
@@ -118,8 +125,8 @@ pub fn write_report(recording: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Re
         write(&path, &svg)?;
         written.push(path);
     }
-    let path = out_dir.join(REPORT_FILES[5]);
-    write(&path, &summary_markdown(recording, &info, &summary))?;
+    let path = out_dir.join(REPORT_FILES[6]);
+    write(&path, &summary_markdown(recording, &info, &summary, &nip))?;
     written.push(path);
     Ok(written)
 }
@@ -155,6 +162,88 @@ fn machine_summary(
             path: recording.to_path_buf(),
             reason: e.to_string(),
         })
+}
+
+/// The bed in the nip over the steady window.
+struct NipMeasurement {
+    /// The solid fraction per band from the particle snapshots.
+    profile: NipProfile,
+    /// The solid fraction that the throughput between the rolls implies at the gap.
+    implied_gap_fill: f64,
+}
+
+/// The bed in the nip, from the particle snapshots of the steady window and the rolls of the
+/// recorded scene; `Err` with the reason it cannot be measured.
+fn nip_measurement(
+    recording: &Path,
+    info: &RecordingInfo,
+    sensors: &ScalarSeries,
+    summary: Option<&MachineSummary>,
+) -> Result<Result<NipMeasurement, String>, ReportError> {
+    let Some(summary) = summary else {
+        return Ok(Err(
+            "there is no machine summary, so no steady window".into()
+        ));
+    };
+    let run = info.metadata_record(RUN_METADATA_NAME);
+    let Some(scene_text) = run.and_then(|r| r.entries.get("scene")) else {
+        return Ok(Err(format!(
+            "the recording's {RUN_METADATA_NAME:?} metadata has no scene"
+        )));
+    };
+    let scene_name = run
+        .and_then(|r| r.entries.get("scene_file"))
+        .map_or("the recorded scene", String::as_str);
+    let (geometry, density) =
+        match nip::geometry_from_scene(scene_text, scene_name, summary.roll_length_m) {
+            Ok(g) => g,
+            Err(reason) => return Ok(Err(reason)),
+        };
+    let Some(gaps_m) = sensors.column("gap_m") else {
+        return Ok(Err(format!("the sensors on {SENSORS_TOPIC} have no gap_m")));
+    };
+    let ns = |t_s: f64| (t_s * 1e9).round().max(0.0) as u64;
+    let snapshots = record::read_particle_snapshots(
+        recording,
+        ns(summary.steady_start_s),
+        ns(summary.steady_end_s),
+    )?;
+    if snapshots.is_empty() || gaps_m.is_empty() {
+        return Ok(Err(
+            "the recording has no particle snapshots in the steady window (see \
+             `recording.particles_interval_s`)"
+                .into(),
+        ));
+    }
+    // Each snapshot with the gap of the sensor block nearest in time.
+    let with_gaps: Vec<(f64, &record::ParticleSnapshot)> = snapshots
+        .iter()
+        .map(|s| {
+            let nearest = sensors
+                .times_ns
+                .iter()
+                .enumerate()
+                .min_by_key(|(_, &t)| t.abs_diff(s.time_ns))
+                .map(|(i, _)| i)
+                .expect("the sensors have blocks");
+            (gaps_m[nearest], s)
+        })
+        .collect();
+    Ok(Ok(NipMeasurement {
+        profile: nip::nip_profile(&geometry, &with_gaps),
+        implied_gap_fill: implied_fill(&geometry, density, summary),
+    }))
+}
+
+/// The solid fraction that the summary's throughput between the rolls implies at its gap.
+fn implied_fill(geometry: &NipGeometry, density_kg_per_m3: f64, s: &MachineSummary) -> f64 {
+    nip::implied_gap_fill(
+        geometry,
+        density_kg_per_m3,
+        s.speed_m_per_s,
+        s.gap_m,
+        s.throughput_rolls_kg_per_s,
+    )
 }
 
 /// The curve of sensor field `field` against time (s), scaled by `factor`; `None` when the
@@ -199,8 +288,12 @@ fn profile_curve(
     }
 }
 
-/// The five plots, in the order of [`REPORT_FILES`].
-fn plots(sensors: &ScalarSeries, summary: Option<&MachineSummary>) -> [LinePlot; 5] {
+/// The six plots, in the order of [`REPORT_FILES`].
+fn plots(
+    sensors: &ScalarSeries,
+    summary: Option<&MachineSummary>,
+    nip: Option<&NipMeasurement>,
+) -> [LinePlot; 6] {
     let shade = summary.map(|s| {
         (
             s.steady_start_s,
@@ -300,6 +393,35 @@ fn plots(sensors: &ScalarSeries, summary: Option<&MachineSummary>) -> [LinePlot;
                 0,
             )],
         ),
+        LinePlot {
+            title: match nip {
+                Some(n) => format!(
+                    "Solid fraction of the bed between the rolls, {} snapshots of the steady \
+                     window",
+                    n.profile.snapshots
+                ),
+                None => "Solid fraction of the bed between the rolls: not measured".into(),
+            },
+            x_label: "height above the gap (mm)".to_string(),
+            y_label: "solid fraction of the free volume".to_string(),
+            curves: nip
+                .map(|n| Curve {
+                    label: "particle snapshots".to_string(),
+                    points: n
+                        .profile
+                        .band_centres_m
+                        .iter()
+                        .zip(&n.profile.solid_fraction)
+                        .map(|(&z, &phi)| (z * 1000.0, phi))
+                        .collect(),
+                    colour: 0,
+                })
+                .into_iter()
+                .collect(),
+            shade: None,
+            y_from_zero: true,
+            markers: true,
+        },
     ]
 }
 
@@ -308,6 +430,7 @@ fn summary_markdown(
     recording: &Path,
     info: &RecordingInfo,
     summary: &Result<MachineSummary, String>,
+    nip: &Result<NipMeasurement, String>,
 ) -> String {
     let name = recording.file_name().map_or_else(
         || recording.display().to_string(),
@@ -327,6 +450,11 @@ fn summary_markdown(
              are no axial profiles; the time series below are plotted whole.\n"
         )),
     }
+    md.push_str("\n## The bed in the nip\n\n");
+    match nip {
+        Ok(n) => md.push_str(&nip_markdown(n)),
+        Err(reason) => md.push_str(&format!("Not measured: {reason}.\n")),
+    }
     md.push_str("\n## Plots\n\n");
     let captions = [
         "working gap (mm) against time (s)",
@@ -334,9 +462,36 @@ fn summary_markdown(
         "throughput (t/h) against time (s)",
         "compressive force per bin (kN) against the axial position (mm)",
         "mass flow per bin (t/h) against the axial position (mm)",
+        "solid fraction of the bed between the rolls against the height above the gap (mm)",
     ];
     for (file, caption) in REPORT_FILES.iter().zip(captions) {
         md.push_str(&format!("![{caption}]({file})\n\n"));
+    }
+    md
+}
+
+/// The nip's section of `summary.md`.
+fn nip_markdown(n: &NipMeasurement) -> String {
+    let mut md = format!(
+        "The solid fraction of the bed between the rolls: in bands {:.0} mm high, the volume of \
+         the particles whose centres lie between the rolls' bases within the roll length, over \
+         the free volume there (between the bases, less the studs' share of the stud layers), \
+         over {} particle snapshots of the steady window. Passing the gap at the roll speed, \
+         the throughput between the rolls implies a solid fraction of **{:.3}** at the gap; \
+         the snapshots give **{:.3}**.\n\n",
+        nip::BAND_HEIGHT_M * 1000.0,
+        n.profile.snapshots,
+        n.implied_gap_fill,
+        n.profile.at_gap(),
+    );
+    md.push_str("| height above the gap (mm) | solid fraction |\n|---|---|\n");
+    for (z, phi) in n
+        .profile
+        .band_centres_m
+        .iter()
+        .zip(&n.profile.solid_fraction)
+    {
+        md.push_str(&format!("| {:.0} | {phi:.3} |\n", z * 1000.0));
     }
     md
 }
