@@ -68,6 +68,25 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// A full-length roll estimated from a periodic slice of its centre and a run of its ends
+    /// (a short roll with both ends): prints its summary table and writes its summary JSON,
+    /// which `hpgr pbm` takes as a run's.
+    Compose {
+        /// The slice's run summary (JSON, `hpgr run --quick --summary`).
+        slice: PathBuf,
+        /// The ends' run summary (JSON).
+        ends: PathBuf,
+        /// The length L of the roll to estimate, mm.
+        #[arg(long, value_name = "MM")]
+        length_mm: f64,
+        /// `centre-and-ends`: the slice over L less the ends' run, plus that whole run;
+        /// `slice-and-bypass`: the slice over all of L, plus the ends' bypass and power.
+        #[arg(long, value_name = "ESTIMATE")]
+        estimate: hpgr_bridge::machine::EndsEstimate,
+        /// Write the composed summary to this JSON file.
+        #[arg(long, value_name = "FILE.json")]
+        summary: Option<PathBuf>,
+    },
     /// The hybrid population-balance model (PHYSICS.md §8) on a machine run: the product's
     /// fineness per section along the rolls and in total.
     Pbm {
@@ -238,6 +257,13 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Compose {
+            slice,
+            ends,
+            length_mm,
+            estimate,
+            summary,
+        } => compose_command(&slice, &ends, length_mm, estimate, summary.as_deref()),
         Command::Pbm {
             summary,
             feed,
@@ -535,6 +561,42 @@ fn torres_casali_command(
 }
 
 /// `hpgr pbm`: the hybrid model's product of a machine run.
+/// `hpgr compose`: the roll of `length_mm` from the summaries `slice` and `ends`.
+fn compose_command(
+    slice: &Path,
+    ends: &Path,
+    length_mm: f64,
+    estimate: hpgr_bridge::machine::EndsEstimate,
+    out: Option<&Path>,
+) -> Result<()> {
+    use hpgr_bridge::pbm::read_machine_summary;
+    let (slice_summary, ends_summary) = (read_machine_summary(slice)?, read_machine_summary(ends)?);
+    let machine = hpgr_bridge::machine::compose_roll(
+        &slice_summary,
+        &ends_summary,
+        1e-3 * length_mm,
+        estimate,
+    )
+    .with_context(|| {
+        format!(
+            "composing `{}` and `{}` into L = {length_mm} mm",
+            slice.display(),
+            ends.display()
+        )
+    })?;
+    print!("{}", machine.table_markdown());
+    if let Some(out) = out {
+        let json = serde_json::json!({
+            "composed_from": { "slice": slice.display().to_string(), "ends": ends.display().to_string() },
+            "estimate": format!("{estimate:?}"),
+            "machine": machine,
+        });
+        std::fs::write(out, format!("{json:#}\n"))
+            .with_context(|| format!("writing the composed summary to `{}`", out.display()))?;
+    }
+    Ok(())
+}
+
 fn pbm_command(
     summary: &Path,
     feed: &Path,

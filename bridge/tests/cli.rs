@@ -33,3 +33,119 @@ fn a_closed_stdout_ends_quietly() {
         "{status:?}: {stderr}"
     );
 }
+
+/// The summary JSON of a machine run on a roll `length_m` long at `speed` m/s: profile bins of
+/// 6 mm over the roll sharing `rolls_kg_per_s` and its press force, and two more beyond each
+/// end sharing `bypass_kg_per_s` when there is a bypass.
+fn summary_json(length_m: f64, speed: f64, rolls_kg_per_s: f64, bypass_kg_per_s: f64) -> String {
+    use hpgr_bridge::machine::MachineSummary;
+    let inside = (length_m / 0.006).round() as usize;
+    let beyond = if bypass_kg_per_s > 0.0 { 2 } else { 0 };
+    let n = inside + 2 * beyond;
+    let centres: Vec<f64> = (0..n)
+        .map(|k| (k as f64 + 0.5 - 0.5 * n as f64) * 0.006)
+        .collect();
+    let inside_bin = |y: &f64| y.abs() < 0.5 * length_m;
+    let machine = MachineSummary {
+        roll_diameter_m: 1.0,
+        roll_length_m: length_m,
+        speed_m_per_s: speed,
+        throughput_rolls_kg_per_s: rolls_kg_per_s,
+        throughput_bypass_kg_per_s: bypass_kg_per_s,
+        throughput_total_kg_per_s: rolls_kg_per_s + bypass_kg_per_s,
+        power_fixed_w: 3000.0 * length_m / 0.024,
+        power_floating_w: 2500.0 * length_m / 0.024,
+        power_w: 5500.0 * length_m / 0.024,
+        gap_m: 0.006,
+        cylinder_force_n: 3.5e6 * length_m,
+        force_profile_n: centres
+            .iter()
+            .map(|y| if inside_bin(y) { 2e4 } else { 0.0 })
+            .collect(),
+        force_profile_upper_n: vec![0.0; n],
+        flow_profile_kg_per_s: centres
+            .iter()
+            .map(|y| {
+                if inside_bin(y) {
+                    rolls_kg_per_s / inside as f64
+                } else {
+                    bypass_kg_per_s / (2 * beyond) as f64
+                }
+            })
+            .collect(),
+        profile_bin_centres_m: centres,
+        ..MachineSummary::default()
+    };
+    serde_json::json!({ "scene": "test", "machine": machine }).to_string()
+}
+
+/// `hpgr compose` writes a summary that `hpgr pbm` takes, and refuses runs of two machines
+/// naming the files.
+#[test]
+fn a_composed_roll_goes_on_to_the_pbm() {
+    let dir = std::env::temp_dir().join(format!("hpgr-compose-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (slice, ends, other, out) = (
+        dir.join("slice.json"),
+        dir.join("ends.json"),
+        dir.join("other.json"),
+        dir.join("roll.json"),
+    );
+    std::fs::write(&slice, summary_json(0.024, 0.5, 0.31, 0.0)).unwrap();
+    std::fs::write(&ends, summary_json(0.048, 0.5, 0.19, 1.5)).unwrap();
+    std::fs::write(&other, summary_json(0.048, 0.35, 0.19, 1.5)).unwrap();
+    let hpgr = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let composed = hpgr(&[
+        "compose".as_ref(),
+        slice.as_os_str(),
+        ends.as_os_str(),
+        "--length-mm".as_ref(),
+        "320".as_ref(),
+        "--estimate".as_ref(),
+        "centre-and-ends".as_ref(),
+        "--summary".as_ref(),
+        out.as_os_str(),
+    ]);
+    let table = String::from_utf8_lossy(&composed.stdout);
+    assert!(composed.status.success(), "{composed:?}");
+    // 0.31 kg/s × 272/24 + 0.19 between the rolls, 1.5 beside them: 3.6 × 5.2033 t/h in all.
+    assert!(
+        table.contains("| throughput bypass (t/h) | 5.40 |"),
+        "{table}"
+    );
+    assert!(
+        table.contains("| throughput total (t/h) | 18.73 |"),
+        "{table}"
+    );
+    let feed = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/pellet-feed.csv");
+    let pbm = hpgr(&[
+        "pbm".as_ref(),
+        out.as_os_str(),
+        "--feed".as_ref(),
+        feed.as_ref(),
+    ]);
+    let text = String::from_utf8_lossy(&pbm.stdout);
+    assert!(pbm.status.success(), "{pbm:?}");
+    assert!(text.contains("| product |"), "{text}");
+    let refused = hpgr(&[
+        "compose".as_ref(),
+        slice.as_os_str(),
+        other.as_os_str(),
+        "--length-mm".as_ref(),
+        "320".as_ref(),
+        "--estimate".as_ref(),
+        "slice-and-bypass".as_ref(),
+    ]);
+    let error = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{error}");
+    assert!(
+        error.contains("other.json") && error.contains("roll speed"),
+        "{error}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
