@@ -141,7 +141,7 @@ fn the_generated_pilot_follows_its_settings() {
     assert!((slice_layout.bin_width_m * 4.0 - 0.024).abs() < 1e-15);
 }
 
-/// A short roll's bypass sensors reach past its cheek plates: the 11 mm clearance and two 8 mm
+/// A short roll's bypass sensors reach past its cheek plates: the 16 mm clearance and two 8 mm
 /// feed diameters beyond each 24 mm half-length, where 1.25 L would end 6 mm past the roll.
 #[test]
 fn a_short_roll_counts_its_bypass() {
@@ -151,12 +151,12 @@ fn a_short_roll_counts_its_bypass() {
     let bypass = outlet_box(&file, OUTLETS_BYPASS[1]);
     let (from_m, to_m) = (bypass.min_m[1], bypass.max_m[1]);
     assert!(
-        (from_m - 0.024).abs() < 1e-12 && (to_m - 0.051).abs() < 1e-12,
+        (from_m - 0.024).abs() < 1e-12 && (to_m - 0.056).abs() < 1e-12,
         "{from_m}..{to_m}"
     );
-    // The profile bins span the same 102 mm.
-    assert_eq!(layout.bins, 18);
-    assert!((layout.bins_start_m + 0.5 * 18.0 * 0.0057).abs() < 1e-12);
+    // The profile bins of 5.7 mm cover the same 112 mm.
+    assert_eq!(layout.bins, 20);
+    assert!((layout.bins_start_m + 0.5 * 20.0 * 0.0057).abs() < 1e-12);
 }
 
 #[test]
