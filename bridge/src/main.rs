@@ -68,6 +68,22 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// A machine run's summary over a window of its recording that you choose (e.g. each half
+    /// of the steady window): prints its summary table and writes its summary JSON, which
+    /// `hpgr compose` and `hpgr pbm` take as a run's.
+    Summary {
+        /// The recording (MCAP) of a machine run.
+        recording: PathBuf,
+        /// The window's start, s (simulated time): the sensor blocks from here are averaged.
+        #[arg(long, value_name = "S")]
+        from_s: f64,
+        /// The window's end, s (default: the end of the recording).
+        #[arg(long, value_name = "S")]
+        to_s: Option<f64>,
+        /// Write the summary to this JSON file.
+        #[arg(long, value_name = "FILE.json")]
+        summary: Option<PathBuf>,
+    },
     /// A full-length roll estimated from a periodic slice of its centre and a run of its ends
     /// (a short roll with both ends): prints its summary table and writes its summary JSON,
     /// which `hpgr pbm` takes as a run's.
@@ -257,6 +273,12 @@ fn dispatch(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Summary {
+            recording,
+            from_s,
+            to_s,
+            summary,
+        } => window_summary_command(&recording, from_s, to_s, summary.as_deref()),
         Command::Compose {
             slice,
             ends,
@@ -562,6 +584,26 @@ fn torres_casali_command(
 
 /// `hpgr pbm`: the hybrid model's product of a machine run.
 /// `hpgr compose`: the roll of `length_mm` from the summaries `slice` and `ends`.
+fn window_summary_command(
+    recording: &Path,
+    from_s: f64,
+    to_s: Option<f64>,
+    out: Option<&Path>,
+) -> Result<()> {
+    let machine = hpgr_bridge::report::summary_over_window(recording, from_s, to_s)?;
+    print!("{}", machine.table_markdown());
+    if let Some(out) = out {
+        let json = serde_json::json!({
+            "recording": recording.display().to_string(),
+            "window_s": [machine.steady_start_s, machine.steady_end_s],
+            "machine": machine,
+        });
+        std::fs::write(out, format!("{json:#}\n"))
+            .with_context(|| format!("writing the window's summary to `{}`", out.display()))?;
+    }
+    Ok(())
+}
+
 fn compose_command(
     slice: &Path,
     ends: &Path,

@@ -8,7 +8,8 @@ use std::process::Command;
 use hpgr_bridge::machine::{MachineSummary, SENSOR_FIELDS};
 use hpgr_bridge::record::{Recorder, RunMetadata};
 use hpgr_bridge::report::{
-    write_report, ReportError, MACHINE_METADATA_NAME, REPORT_FILES, SENSORS_TOPIC, SUMMARY_JSON_KEY,
+    summary_over_window, write_report, ReportError, MACHINE_METADATA_NAME, REPORT_FILES,
+    SENSORS_TOPIC, SUMMARY_JSON_KEY,
 };
 
 /// A fresh folder for one test.
@@ -373,6 +374,160 @@ fn the_command_line_prints_the_files() {
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(stderr.contains("absent.mcap"), "{stderr}");
+}
+
+/// The profile channels a machine run records, with the synthetic run's per-bin values at time
+/// `t_s` (4 bins, SI).
+const PROFILES: [(&str, &str, [f64; 4]); 3] = [
+    ("/machine/force_profile", "n", [1e5, 3e5, 3e5, 1e5]),
+    ("/machine/force_profile_upper", "n", [2e4, 5e4, 5e4, 2e4]),
+    ("/machine/flow_profile", "kg_per_s", [1.5, 2.2, 2.2, 1.5]),
+];
+
+/// Records a synthetic machine run as `hpgr run` does: one message per 10 ms sensor block on
+/// the sensors and the profile channels, logged at the block's end (0.01–1 s), and the summary.
+fn record_blocks(path: &Path) {
+    let mut recorder = Recorder::create(path, &RunMetadata::new()).unwrap();
+    let sensors = recorder
+        .add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)
+        .unwrap();
+    let bins: Vec<Vec<String>> = PROFILES
+        .iter()
+        .map(|(_, unit, _)| (0..4).map(|k| format!("bin_{k:03}_{unit}")).collect())
+        .collect();
+    let profiles: Vec<_> = PROFILES
+        .iter()
+        .zip(&bins)
+        .map(|((topic, _, _), names)| {
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            recorder.add_scalar_channel(topic, &names).unwrap()
+        })
+        .collect();
+    for k in 1..=100u64 {
+        let t_ns = k * 10_000_000;
+        let t_s = t_ns as f64 * 1e-9;
+        let values: Vec<f64> = SENSOR_FIELDS.iter().map(|f| sensor(f, t_s)).collect();
+        recorder.write_scalars(sensors, t_ns, &values).unwrap();
+        for (&channel, (_, _, bins)) in profiles.iter().zip(&PROFILES) {
+            let settle = sensor("gap_m", t_s) / 0.032;
+            let values: Vec<f64> = bins.iter().map(|v| v * settle).collect();
+            recorder.write_scalars(channel, t_ns, &values).unwrap();
+        }
+    }
+    let entries = BTreeMap::from([(
+        SUMMARY_JSON_KEY.to_string(),
+        serde_json::to_string(&summary()).unwrap(),
+    )]);
+    recorder
+        .add_metadata(MACHINE_METADATA_NAME, &entries)
+        .unwrap();
+    recorder.finish().unwrap();
+}
+
+/// The mean of the synthetic run's blocks `first..=last` (the k-th ends at k × 10 ms) of
+/// sensor `field`.
+fn block_mean(field: &str, first: u64, last: u64) -> f64 {
+    (first..=last)
+        .map(|k| sensor(field, 0.01 * k as f64))
+        .sum::<f64>()
+        / (last - first + 1) as f64
+}
+
+#[test]
+fn a_window_of_the_recording_is_summarised_from_its_blocks() {
+    let dir = test_dir("window");
+    let recording = dir.join("run.mcap");
+    record_blocks(&recording);
+    // Blocks 41–90: 0.40–0.90 s.
+    let whole = summary_over_window(&recording, 0.4, Some(0.9)).unwrap();
+    assert!((whole.steady_start_s - 0.4).abs() < 1e-9);
+    assert!((whole.steady_end_s - 0.9).abs() < 1e-9);
+    assert!(!whole.steady_detected);
+    assert!(
+        whole.steady_note.contains("50 blocks"),
+        "{}",
+        whole.steady_note
+    );
+    for (field, value) in [
+        ("gap_m", whole.gap_m),
+        ("power_w", whole.power_w),
+        ("throughput_total_kg_per_s", whole.throughput_total_kg_per_s),
+        ("cylinder_force_n", whole.cylinder_force_n),
+    ] {
+        let expected = block_mean(field, 41, 90);
+        assert!(
+            (value - expected).abs() <= 1e-12 * expected,
+            "{field}: {value} against {expected}"
+        );
+    }
+    let settle = block_mean("gap_m", 41, 90) / 0.032;
+    assert!((whole.flow_profile_kg_per_s[1] - 2.2 * settle).abs() < 1e-12);
+    assert!((whole.force_profile_n[0] - 1e5 * settle).abs() < 1e-6);
+    assert!(
+        (whole.specific_energy_j_per_kg - whole.power_w / whole.throughput_total_kg_per_s).abs()
+            < 1e-9
+    );
+    // The machine and the whole run's masses are the recorded summary's.
+    assert_eq!(whole.roll_length_m, 0.8);
+    assert_eq!(whole.fed_kg, 10.0);
+    assert_eq!(whole.profile_bin_centres_m, summary().profile_bin_centres_m);
+
+    // Its halves make it up; to the end of the recording by default.
+    let first = summary_over_window(&recording, 0.4, Some(0.65)).unwrap();
+    let second = summary_over_window(&recording, 0.65, Some(0.9)).unwrap();
+    assert!((0.5 * (first.power_w + second.power_w) - whole.power_w).abs() < 1e-9);
+    let tail = summary_over_window(&recording, 0.905, None).unwrap();
+    assert!((tail.steady_start_s - 0.91).abs() < 1e-9);
+    assert!((tail.steady_end_s - 1.0).abs() < 1e-9);
+
+    // A window without a whole block, or reversed, is refused with the file and the range.
+    let err = summary_over_window(&recording, 1.2, Some(1.5)).unwrap_err();
+    assert!(matches!(err, ReportError::Window { .. }), "{err:?}");
+    let text = err.to_string();
+    assert!(
+        text.contains("run.mcap") && text.contains("0.0000–1.0000 s"),
+        "{text}"
+    );
+    let err = summary_over_window(&recording, 0.6, Some(0.5)).unwrap_err();
+    assert!(err.to_string().contains("its end must be later"), "{err}");
+    // A recording without the machine summary (a failed run) cannot be summarised.
+    let bare = dir.join("bare.mcap");
+    record(&bare, SENSORS_TOPIC, &SENSOR_FIELDS, None);
+    let err = summary_over_window(&bare, 0.4, None).unwrap_err();
+    assert!(err.to_string().contains("bare.mcap"), "{err}");
+}
+
+#[test]
+fn the_command_line_writes_a_window_summary_that_the_pbm_takes() {
+    let dir = test_dir("window-cli");
+    let recording = dir.join("run.mcap");
+    record_blocks(&recording);
+    let json = dir.join("late.json");
+    let hpgr = || Command::new(env!("CARGO_BIN_EXE_hpgr"));
+    let output = hpgr()
+        .args(["summary", recording.to_str().unwrap(), "--from-s", "0.5"])
+        .args(["--to-s", "1.0", "--summary", json.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert!(stdout.contains("steady window 0.500–1.000 s"), "{stdout}");
+    let value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let power_w = value["machine"]["power_w"].as_f64().unwrap();
+    assert!(
+        (power_w - block_mean("power_w", 51, 100)).abs() < 1e-9,
+        "{power_w}"
+    );
+    let feed = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/pellet-feed.csv");
+    let output = hpgr()
+        .args(["pbm", json.to_str().unwrap(), "--feed", feed])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    assert!(String::from_utf8(output.stdout)
+        .unwrap()
+        .contains("| product |"));
 }
 
 /// The pilot's rolls (scenes/pilot-base.toml: R 500 mm to the stud tips, studs 5 mm high

@@ -34,9 +34,9 @@ fn mean(blocks: &[SensorBlock], f: usize) -> f64 {
     }
 }
 
-/// The largest relative change of the checked quantities between the halves of `blocks`, with
-/// the name of the quantity.
-fn worst_change(blocks: &[SensorBlock]) -> (f64, &'static str) {
+/// The largest relative change of the checked quantities (the gap, the total throughput and the
+/// total power) between the halves of `blocks`, with the name of the quantity.
+pub fn worst_change(blocks: &[SensorBlock]) -> (f64, &'static str) {
     let (first, second) = blocks.split_at(blocks.len() / 2);
     CHECKED
         .iter()
@@ -102,7 +102,7 @@ fn choose_window(blocks: &[SensorBlock], layout: &MachineLayout) -> (usize, bool
 
 /// The summary over the steady window of `blocks`; the mass figures are filled in by the caller.
 pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSummary {
-    let mut summary = MachineSummary {
+    let mut machine = MachineSummary {
         roll_diameter_m: layout.diameter_m,
         roll_length_m: layout.length_m,
         speed_m_per_s: layout.speed_m_per_s,
@@ -112,29 +112,46 @@ pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSumma
         ..MachineSummary::default()
     };
     if blocks.is_empty() {
-        summary.steady_note = "no sensor samples".into();
-        return summary;
+        machine.steady_note = "no sensor samples".into();
+        return machine;
     }
     let (k, detected, note) = choose_window(blocks, layout);
-    let window = &blocks[k.min(blocks.len() - 1)..];
-    let m = |f: usize| mean(window, f);
-    summary.steady_start_s = window[0].start_s;
-    summary.steady_end_s = window[window.len() - 1].end_s;
+    let mut summary = summarise_window(&blocks[k.min(blocks.len() - 1)..], &machine);
     summary.steady_detected = detected;
     summary.steady_note = note;
-    summary.gap_ds_m = m(0);
-    summary.gap_nds_m = m(1);
-    summary.gap_m = m(2);
-    summary.throughput_rolls_kg_per_s = m(3);
-    summary.throughput_bypass_kg_per_s = m(4);
-    summary.throughput_total_kg_per_s = m(5);
-    summary.power_fixed_w = m(6);
-    summary.power_floating_w = m(7);
-    summary.power_w = m(8);
-    summary.cylinder_force_n = m(9);
+    summary
+}
+
+/// The summary over `window` (sensor blocks in time order, at least one) of the machine that
+/// `machine` describes: its roll diameter, length, speed, profile bins and whole-run masses are
+/// kept, and every mean over the window is computed. The product's size is that of the
+/// window's blocks, or none when they carry none. The window is not marked steady.
+pub fn summarise_window(window: &[SensorBlock], machine: &MachineSummary) -> MachineSummary {
+    let bins = machine.profile_bin_centres_m.len();
+    let m = |f: usize| mean(window, f);
+    let mut summary = MachineSummary {
+        steady_start_s: window[0].start_s,
+        steady_end_s: window[window.len() - 1].end_s,
+        steady_detected: false,
+        gap_ds_m: m(0),
+        gap_nds_m: m(1),
+        gap_m: m(2),
+        throughput_rolls_kg_per_s: m(3),
+        throughput_bypass_kg_per_s: m(4),
+        throughput_total_kg_per_s: m(5),
+        power_fixed_w: m(6),
+        power_floating_w: m(7),
+        power_w: m(8),
+        cylinder_force_n: m(9),
+        product_sieves_mm: Vec::new(),
+        product_passing_percent: Vec::new(),
+        product_passing_45um_percent: None,
+        product_passing_45um_percent_by_bin: Vec::new(),
+        ..machine.clone()
+    };
     let q = summary.throughput_total_kg_per_s;
     summary.specific_throughput_kg_per_m3 =
-        q / (layout.diameter_m * layout.length_m * layout.speed_m_per_s);
+        q / (summary.roll_diameter_m * summary.roll_length_m * summary.speed_m_per_s);
     summary.specific_energy_j_per_kg = if q > 0.0 {
         summary.power_w / q
     } else {
@@ -142,7 +159,7 @@ pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSumma
     };
     let profile = |get: fn(&SensorBlock) -> &Vec<f64>| -> Vec<f64> {
         let time: f64 = window.iter().map(|b| b.end_s - b.start_s).sum();
-        (0..layout.bins)
+        (0..bins)
             .map(|i| {
                 window
                     .iter()
@@ -158,7 +175,7 @@ pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSumma
     if !window[0].product_kg_per_s.is_empty() {
         // Mass per bin and class over the window, kg.
         let classes = PRODUCT_CLASSES;
-        let mut kg = vec![0.0; layout.bins * classes];
+        let mut kg = vec![0.0; bins * classes];
         for b in window {
             for (acc, rate) in kg.iter_mut().zip(&b.product_kg_per_s) {
                 *acc += rate * (b.end_s - b.start_s);
@@ -266,6 +283,36 @@ mod tests {
         let s = summarise(&b, &l);
         assert!((s.steady_start_s - 0.3).abs() < 1e-12);
         assert!((s.gap_m - 0.395).abs() < 1e-9, "{}", s.gap_m);
+    }
+
+    #[test]
+    fn a_window_chosen_later_keeps_the_machine_and_averages_its_own_blocks() {
+        // Blocks of unequal length: the means are time-weighted.
+        let mut b = blocks(30, |t| 1.0 + t);
+        for (k, block) in b.iter_mut().enumerate() {
+            block.end_s = block.start_s + if k % 2 == 0 { 0.01 } else { 0.02 };
+        }
+        let mut machine = summarise(&b, &layout());
+        machine.fed_kg = 7.0;
+        machine.product_passing_45um_percent = Some(12.0);
+        let (first, second) = b[10..].split_at(10);
+        let [whole, a, c] = [&b[10..], first, second].map(|w| summarise_window(w, &machine));
+        let time = |w: &[SensorBlock]| w.iter().map(|x| x.end_s - x.start_s).sum::<f64>();
+        let (ta, tc) = (time(first), time(second));
+        let figures = |s: &MachineSummary| [s.gap_m, s.power_w, s.flow_profile_kg_per_s[1]];
+        for (i, name) in ["gap", "power", "flow bin 1"].iter().enumerate() {
+            let joined = (figures(&a)[i] * ta + figures(&c)[i] * tc) / (ta + tc);
+            assert!((figures(&whole)[i] - joined).abs() < 1e-12, "{name}");
+        }
+        assert_eq!(whole.steady_start_s, b[10].start_s);
+        assert_eq!(whole.steady_end_s, b[29].end_s);
+        assert!(!whole.steady_detected);
+        assert_eq!(whole.fed_kg, 7.0);
+        assert_eq!(whole.roll_length_m, 0.32);
+        // The blocks carry no product, so the window has none (not the machine's).
+        assert_eq!(whole.product_passing_45um_percent, None);
+        let (change, _) = worst_change(&b[10..]);
+        assert!(change > 0.0 && change < 0.2, "{change}");
     }
 
     #[test]

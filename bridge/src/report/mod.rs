@@ -6,10 +6,12 @@
 //! metadata record (key [`SUMMARY_JSON_KEY`], the JSON of [`MachineSummary`]), which a run that
 //! failed may lack. [`write_report`] writes [`REPORT_FILES`] into the output folder. The bed's
 //! solid fraction in the nip ([`nip`]) comes from the particle snapshots of the steady window,
-//! with the rolls of the scene recorded with the run.
+//! with the rolls of the scene recorded with the run. [`summary_over_window`] (`hpgr summary`)
+//! makes the summary over a window the user chooses.
 
 mod nip;
 mod plot;
+mod window;
 
 use std::path::{Path, PathBuf};
 
@@ -17,6 +19,7 @@ use crate::machine::MachineSummary;
 use crate::record::{self, RecordError, RecordingInfo, ScalarSeries, RUN_METADATA_NAME};
 use nip::NipProfile;
 use plot::{Curve, LinePlot};
+pub use window::summary_over_window;
 
 /// The scalar channel of the machine's sensors (SI units).
 pub const SENSORS_TOPIC: &str = "/machine/sensors";
@@ -66,6 +69,15 @@ pub enum ReportError {
         /// The recording.
         path: PathBuf,
         /// Why it cannot be read.
+        reason: String,
+    },
+    /// The summary over a chosen window cannot be made (no machine summary, no sensor blocks in
+    /// the window, a channel missing).
+    #[error("{path}: no summary over the window: {reason}")]
+    Window {
+        /// The recording.
+        path: PathBuf,
+        /// Why.
         reason: String,
     },
     /// A plot cannot be drawn.

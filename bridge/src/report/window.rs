@@ -1,0 +1,125 @@
+//! `hpgr summary F.mcap --from-s A [--to-s B]`: a machine run's summary over a window of its
+//! recorded sensor blocks that the user chooses, e.g. each half of the steady window to see how
+//! far the figures move within it.
+//!
+//! The blocks are read back from `/machine/sensors` and the profile channels (each message is
+//! one block, logged at its end; a block starts where the one before it ended). The machine
+//! (roll diameter, length, speed, profile bins) and the whole-run masses come from the
+//! recording's machine summary. The DEM's product size per block is not recorded, so the
+//! window's summary has none.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::{machine_summary, ReportError, SENSORS_TOPIC};
+use crate::machine::steady::{summarise_window, worst_change};
+use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
+use crate::record::{self, ScalarSeries};
+
+/// The recorded profile channels, in the order of [`SensorBlock`]'s profiles: the force from
+/// the gap to 100 mm above it, the force 100–200 mm above it, the mass flow below the gap.
+const PROFILE_TOPICS: [&str; 3] = [
+    "/machine/force_profile",
+    "/machine/force_profile_upper",
+    "/machine/flow_profile",
+];
+
+/// The summary of the machine run recorded in `recording` over the sensor blocks that lie
+/// within `[from_s, to_s]` (to the last block when `to_s` is `None`), s. Its note gives the
+/// window and how much the gap, the power and the throughput change between its halves.
+pub fn summary_over_window(
+    recording: &Path,
+    from_s: f64,
+    to_s: Option<f64>,
+) -> Result<MachineSummary, ReportError> {
+    let window_error = |reason: String| ReportError::Window {
+        path: recording.to_path_buf(),
+        reason,
+    };
+    let to_s = to_s.unwrap_or(f64::INFINITY);
+    if to_s <= from_s {
+        return Err(window_error(format!(
+            "the window {from_s}–{to_s} s is empty: its end must be later than its start"
+        )));
+    }
+    let info = record::info(recording)?;
+    let machine = machine_summary(recording, &info)?.map_err(&window_error)?;
+    let channels = record::read_scalar_channels(recording)?;
+    let blocks = sensor_blocks(&channels).map_err(&window_error)?;
+    // Blocks are kept whole: a block straddling an end is left out.
+    let tolerance_s = 1e-9;
+    let window: Vec<SensorBlock> = blocks
+        .iter()
+        .filter(|b| b.start_s >= from_s - tolerance_s && b.end_s <= to_s + tolerance_s)
+        .cloned()
+        .collect();
+    let (Some(first), Some(last)) = (blocks.first(), blocks.last()) else {
+        return Err(window_error("the recording has no sensor blocks".into()));
+    };
+    if window.is_empty() {
+        return Err(window_error(format!(
+            "no whole sensor block lies within {from_s}–{to_s} s; the blocks cover {:.4}–{:.4} s",
+            first.start_s, last.end_s
+        )));
+    }
+    let mut summary = summarise_window(&window, &machine);
+    let (change, quantity) = worst_change(&window);
+    summary.steady_note = format!(
+        "chosen by the user: {} blocks; gap, power and throughput within {:.1} % between its \
+         halves (the {quantity} most); the DEM's product size is not recorded per block, so \
+         it is left out",
+        window.len(),
+        100.0 * change
+    );
+    Ok(summary)
+}
+
+/// The sensor blocks of the recorded channels, in time order; `Err` with what is missing.
+fn sensor_blocks(channels: &BTreeMap<String, ScalarSeries>) -> Result<Vec<SensorBlock>, String> {
+    let channel = |topic: &str| {
+        channels
+            .get(topic)
+            .ok_or_else(|| format!("the recording has no scalar channel {topic}"))
+    };
+    let sensors = channel(SENSORS_TOPIC)?;
+    let columns: Vec<Vec<f64>> = SENSOR_FIELDS
+        .iter()
+        .map(|field| {
+            sensors
+                .column(field)
+                .ok_or_else(|| format!("the channel {SENSORS_TOPIC} has no field {field}"))
+        })
+        .collect::<Result<_, _>>()?;
+    let profiles = PROFILE_TOPICS
+        .iter()
+        .map(|&topic| {
+            let series = channel(topic)?;
+            if series.times_ns != sensors.times_ns {
+                return Err(format!(
+                    "the channel {topic} is not logged at the times of {SENSORS_TOPIC}"
+                ));
+            }
+            Ok(&series.rows)
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let ends_s: Vec<f64> = sensors.times_ns.iter().map(|&t| t as f64 * 1e-9).collect();
+    Ok((0..ends_s.len())
+        .map(|k| {
+            // The first block's start is not recorded: it is taken one block length before
+            // its end.
+            let start_s = match k {
+                0 => ends_s[0] - ends_s.get(1).map_or(0.0, |t1| t1 - ends_s[0]),
+                _ => ends_s[k - 1],
+            };
+            SensorBlock {
+                start_s,
+                end_s: ends_s[k],
+                values: std::array::from_fn(|f| columns[f][k]),
+                force_profile_n: profiles[0][k].clone(),
+                force_profile_upper_n: profiles[1][k].clone(),
+                flow_profile_kg_per_s: profiles[2][k].clone(),
+                product_kg_per_s: Vec::new(),
+            }
+        })
+        .collect())
+}
