@@ -476,11 +476,14 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     let first = summary_over_window(&recording, 0.4, Some(0.65)).unwrap();
     let second = summary_over_window(&recording, 0.65, Some(0.9)).unwrap();
     assert!((0.5 * (first.power_w + second.power_w) - whole.power_w).abs() < 1e-9);
-    let tail = summary_over_window(&recording, 0.905, None).unwrap();
+    let tail = summary_over_window(&recording, 0.907, None).unwrap();
     assert!((tail.steady_start_s - 0.91).abs() < 1e-9);
     assert!((tail.steady_end_s - 1.0).abs() < 1e-9);
 
-    // A window without a whole block, or reversed, is refused with the file and the range.
+    // Times rounded off by less than half a block pick the same blocks.
+    let rounded = summary_over_window(&recording, 0.403, Some(0.898)).unwrap();
+    assert_eq!(rounded, whole);
+    // A window without a block, or reversed, is refused with the file and the range.
     let err = summary_over_window(&recording, 1.2, Some(1.5)).unwrap_err();
     assert!(matches!(err, ReportError::Window { .. }), "{err:?}");
     let text = err.to_string();

@@ -24,8 +24,8 @@ const PROFILE_TOPICS: [&str; 3] = [
     "/machine/flow_profile",
 ];
 
-/// The summary of the machine run recorded in `recording` over the sensor blocks that lie
-/// within `[from_s, to_s]` (to the last block when `to_s` is `None`), s. Its note gives the
+/// The summary of the machine run recorded in `recording` over the sensor blocks whose middle
+/// lies within `[from_s, to_s]` (to the last block when `to_s` is `None`), s. Its note gives the
 /// window and how much the gap, the power and the throughput change between its halves.
 pub fn summary_over_window(
     recording: &Path,
@@ -46,11 +46,11 @@ pub fn summary_over_window(
     let machine = machine_summary(recording, &info)?.map_err(&window_error)?;
     let channels = record::read_scalar_channels(recording)?;
     let blocks = sensor_blocks(&channels).map_err(&window_error)?;
-    // Blocks are kept whole: a block straddling an end is left out.
-    let tolerance_s = 1e-9;
+    // A block belongs to the window its middle lies in, so that times rounded to a few
+    // milliseconds still pick whole blocks (they are about 10 ms long).
     let window: Vec<SensorBlock> = blocks
         .iter()
-        .filter(|b| b.start_s >= from_s - tolerance_s && b.end_s <= to_s + tolerance_s)
+        .filter(|b| (from_s..=to_s).contains(&(0.5 * (b.start_s + b.end_s))))
         .cloned()
         .collect();
     let (Some(first), Some(last)) = (blocks.first(), blocks.last()) else {
@@ -58,7 +58,7 @@ pub fn summary_over_window(
     };
     if window.is_empty() {
         return Err(window_error(format!(
-            "no whole sensor block lies within {from_s}–{to_s} s; the blocks cover {:.4}–{:.4} s",
+            "no sensor block has its middle within {from_s}–{to_s} s; the blocks cover {:.4}–{:.4} s",
             first.start_s, last.end_s
         )));
     }
