@@ -1,6 +1,7 @@
 //! The machine section: every scene of `scenes/` with a `[machine]` builds at full length and as
-//! its periodic slice and runs a short slice with a complete, sane summary; the generated
-//! geometry follows the settings; bad settings are refused naming their key.
+//! its periodic slice and runs a short slice with a complete, sane summary, which its recording
+//! gives back; the generated geometry follows the settings; bad settings are refused naming
+//! their key.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +10,8 @@ use hpgr_bridge::machine::generate::{
     CHEEK_PLATE_BODIES, FIXED_ROLL, FLOATING_ROLL, OUTLETS_BYPASS, OUTLET_ROLLS,
     STOP_STIFFNESS_N_PER_M,
 };
-use hpgr_bridge::machine::{expand, Generation};
+use hpgr_bridge::machine::{expand, Generation, MachineSummary};
+use hpgr_bridge::report::summary_over_window;
 use hpgr_bridge::run::{run, RunOptions, RunSummary};
 use hpgr_bridge::scene::schema::BoxEntry;
 use hpgr_bridge::scene::{BuiltScene, Scene, SceneFile};
@@ -259,11 +261,17 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     let mut built = scene.build_with(Generation { quick: true }).unwrap();
     let until_s = built.machine.as_ref().unwrap().release_s + 0.05;
     let name = path.display().to_string();
+    let recording = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("machine-tests")
+        .join(path.file_stem().unwrap())
+        .with_extension("mcap");
+    std::fs::create_dir_all(recording.parent().unwrap()).unwrap();
     let summary = run(
         &mut built,
         &name,
         &RunOptions {
             until_s: Some(until_s),
+            out: Some(recording.clone()),
             ..RunOptions::default()
         },
     );
@@ -271,6 +279,15 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     let m = summary
         .machine
         .unwrap_or_else(|| panic!("{name}: no machine summary"));
+    // The recording gives the summary back over the same window (`hpgr summary`), the product
+    // of a run with breakage included.
+    let again = summary_over_window(&recording, m.steady_start_s, None).unwrap();
+    assert_same_figures(&again, &m, &name);
+    assert_eq!(
+        m.product_sieves_mm.is_empty(),
+        scene.file.breakage.is_none(),
+        "{name}: a product size with breakage only"
+    );
     assert!(m.fed_kg > 0.25, "{name}: fed {} kg", m.fed_kg);
     assert!(
         m.mass_balance_error().abs() < 0.01,
@@ -302,6 +319,43 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
         m.force_profile_n.iter().sum::<f64>() > 0.0,
         "{name}: no compressive force in the profile"
     );
+}
+
+/// Every figure of `a` is `b`'s to 1e-7 relative (the block times are recorded to the
+/// nanosecond, and the blocks last about 10 ms), the window's note and steadiness aside.
+fn assert_same_figures(a: &MachineSummary, b: &MachineSummary, name: &str) {
+    fn compare(a: &serde_json::Value, b: &serde_json::Value, at: &str, name: &str) {
+        use serde_json::Value;
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                assert_eq!(x.len(), y.len(), "{name}: {at}");
+                for (key, value) in x {
+                    if key != "steady_note" && key != "steady_detected" {
+                        compare(value, &y[key], &format!("{at}.{key}"), name);
+                    }
+                }
+            }
+            (Value::Array(x), Value::Array(y)) => {
+                assert_eq!(x.len(), y.len(), "{name}: {at}");
+                for (i, (u, v)) in x.iter().zip(y).enumerate() {
+                    compare(u, v, &format!("{at}[{i}]"), name);
+                }
+            }
+            (Value::Number(x), Value::Number(y)) => {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                assert!(
+                    (x - y).abs() <= 1e-7 * x.abs().max(y.abs()) + 1e-15,
+                    "{name}: {at}: {x} from the recording, {y} in the run"
+                );
+            }
+            _ => assert_eq!(a, b, "{name}: {at}"),
+        }
+    }
+    let (a, b) = (
+        serde_json::to_value(a).unwrap(),
+        serde_json::to_value(b).unwrap(),
+    );
+    compare(&a, &b, "machine", name);
 }
 
 #[test]

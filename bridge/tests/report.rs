@@ -5,11 +5,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use hpgr_bridge::machine::sensors::PRODUCT_SIEVES_M;
 use hpgr_bridge::machine::{MachineSummary, SENSOR_FIELDS};
 use hpgr_bridge::record::{Recorder, RunMetadata};
 use hpgr_bridge::report::{
-    summary_over_window, write_report, ReportError, MACHINE_METADATA_NAME, REPORT_FILES,
-    SENSORS_TOPIC, SUMMARY_JSON_KEY,
+    product_field, summary_over_window, write_report, ReportError, MACHINE_METADATA_NAME,
+    PRODUCT_TOPIC, REPORT_FILES, SENSORS_TOPIC, SUMMARY_JSON_KEY,
 };
 
 /// A fresh folder for one test.
@@ -386,7 +387,9 @@ const PROFILES: [(&str, &str, [f64; 4]); 3] = [
 
 /// Records a synthetic machine run as `hpgr run` does: one message per 10 ms sensor block on
 /// the sensors and the profile channels, logged at the block's end (0.01–1 s), and the summary.
-fn record_blocks(path: &Path) {
+/// With `product`, also the product channel: in bin 0, 1 kg/s below 45 µm and 3 kg/s above
+/// the top sieve, nothing elsewhere.
+fn record_blocks(path: &Path, product: bool) {
     let mut recorder = Recorder::create(path, &RunMetadata::new()).unwrap();
     let sensors = recorder
         .add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)
@@ -403,6 +406,15 @@ fn record_blocks(path: &Path) {
             recorder.add_scalar_channel(topic, &names).unwrap()
         })
         .collect();
+    let classes = PRODUCT_SIEVES_M.len() + 1;
+    let product_channel = product.then(|| {
+        let fields: Vec<String> = (0..4)
+            .flat_map(|bin| (0..classes).map(move |class| product_field(bin, class)))
+            .collect();
+        recorder.add_scalar_channel(PRODUCT_TOPIC, &fields).unwrap()
+    });
+    let mut rates = vec![0.0; 4 * classes];
+    (rates[0], rates[classes - 1]) = (1.0, 3.0);
     for k in 1..=100u64 {
         let t_ns = k * 10_000_000;
         let t_s = t_ns as f64 * 1e-9;
@@ -412,6 +424,9 @@ fn record_blocks(path: &Path) {
             let settle = sensor("gap_m", t_s) / 0.032;
             let values: Vec<f64> = bins.iter().map(|v| v * settle).collect();
             recorder.write_scalars(channel, t_ns, &values).unwrap();
+        }
+        if let Some(channel) = product_channel {
+            recorder.write_scalars(channel, t_ns, &rates).unwrap();
         }
     }
     let entries = BTreeMap::from([(
@@ -437,7 +452,7 @@ fn block_mean(field: &str, first: u64, last: u64) -> f64 {
 fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     let dir = test_dir("window");
     let recording = dir.join("run.mcap");
-    record_blocks(&recording);
+    record_blocks(&recording, false);
     // Blocks 41–90: 0.40–0.90 s.
     let whole = summary_over_window(&recording, 0.4, Some(0.9)).unwrap();
     assert!((whole.steady_start_s - 0.4).abs() < 1e-9);
@@ -498,13 +513,23 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     record(&bare, SENSORS_TOPIC, &SENSOR_FIELDS, None);
     let err = summary_over_window(&bare, 0.4, None).unwrap_err();
     assert!(err.to_string().contains("bare.mcap"), "{err}");
+    assert_eq!(whole.product_passing_45um_percent, None);
+
+    // With the product channel (a run with breakage), the window's product is its blocks'.
+    let with_product = dir.join("product.mcap");
+    record_blocks(&with_product, true);
+    let late = summary_over_window(&with_product, 0.5, None).unwrap();
+    assert!((late.product_passing_45um_percent.unwrap() - 25.0).abs() < 1e-12);
+    assert_eq!(late.product_passing_45um_percent_by_bin[0], Some(25.0));
+    assert_eq!(late.product_passing_45um_percent_by_bin[1], None);
+    assert!((late.product_passing_percent[PRODUCT_SIEVES_M.len() - 1] - 25.0).abs() < 1e-12);
 }
 
 #[test]
 fn the_command_line_writes_a_window_summary_that_the_pbm_takes() {
     let dir = test_dir("window-cli");
     let recording = dir.join("run.mcap");
-    record_blocks(&recording);
+    record_blocks(&recording, true);
     let json = dir.join("late.json");
     let hpgr = || Command::new(env!("CARGO_BIN_EXE_hpgr"));
     let output = hpgr()

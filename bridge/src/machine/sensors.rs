@@ -170,6 +170,11 @@ impl MachineSensors {
         &self.layout
     }
 
+    /// Whether the blocks carry the product's size (the DEM breaks particles).
+    pub fn measures_product(&self) -> bool {
+        self.d_min_m.is_some()
+    }
+
     /// Mass removed so far by the rolls' sensor and by the bypass sensors, kg.
     pub fn removed_kg(&self, dem: &Dem) -> [f64; 2] {
         let removed = dem.removed_mass_kg();

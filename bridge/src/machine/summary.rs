@@ -49,7 +49,9 @@ pub struct MachineSummary {
     /// Specific throughput Q/(D L U) with Q the total throughput, kg/m³ (the field's
     /// t·s/(h·m³) is this × 3.6).
     pub specific_throughput_kg_per_m3: f64,
-    /// Specific energy P/Q (total throughput), J/kg (kWh/t is this / 3600).
+    /// Specific energy P/Q (total throughput), J/kg (kWh/t is this / 3600); NaN without
+    /// throughput (`null` in JSON).
+    #[serde(deserialize_with = "nan_if_null")]
     pub specific_energy_j_per_kg: f64,
     /// Centres of the axial profile bins, m (y along the roll axis).
     pub profile_bin_centres_m: Vec<f64>,
@@ -163,6 +165,11 @@ impl MachineSummary {
         }
         out
     }
+}
+
+/// A number, or NaN for `null`: serde_json writes a NaN as `null`.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// `x` with `digits` decimals, or `–` when it is not a number.

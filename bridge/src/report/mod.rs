@@ -23,6 +23,21 @@ pub use window::summary_over_window;
 
 /// The scalar channel of the machine's sensors (SI units).
 pub const SENSORS_TOPIC: &str = "/machine/sensors";
+/// The channel of the compressive-force profile from the gap to 100 mm above it (N per bin).
+pub const FORCE_PROFILE_TOPIC: &str = "/machine/force_profile";
+/// The channel of the compressive-force profile 100–200 mm above the gap (N per bin).
+pub const FORCE_PROFILE_UPPER_TOPIC: &str = "/machine/force_profile_upper";
+/// The channel of the mass-flow profile just below the gap (kg/s per bin).
+pub const FLOW_PROFILE_TOPIC: &str = "/machine/flow_profile";
+/// The channel of the product's mass rate per bin and size class (kg/s), with breakage only.
+pub const PRODUCT_TOPIC: &str = "/machine/product";
+
+/// The field of [`PRODUCT_TOPIC`] for profile bin `bin` and size class `class` (class 0 below
+/// the first of [`crate::machine::sensors::PRODUCT_SIEVES_M`], class k between sieves k − 1
+/// and k, the last above the last sieve).
+pub fn product_field(bin: usize, class: usize) -> String {
+    format!("bin_{bin:03}_class_{class:02}_kg_per_s")
+}
 /// The name of the metadata record with the machine's summary, written just before the
 /// recording is finished.
 pub const MACHINE_METADATA_NAME: &str = "machine";

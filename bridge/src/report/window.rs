@@ -2,26 +2,28 @@
 //! recorded sensor blocks that the user chooses, e.g. each half of the steady window to see how
 //! far the figures move within it.
 //!
-//! The blocks are read back from `/machine/sensors` and the profile channels (each message is
-//! one block, logged at its end; a block starts where the one before it ended). The machine
-//! (roll diameter, length, speed, profile bins) and the whole-run masses come from the
-//! recording's machine summary. The DEM's product size per block is not recorded, so the
-//! window's summary has none.
+//! The blocks are read back from `/machine/sensors`, the profile channels and, with breakage,
+//! `/machine/product` (each message is one block, logged at its end; a block starts where the
+//! one before it ended). The machine (roll diameter, length, speed, profile bins) and the
+//! whole-run masses come from the recording's machine summary. A recording without the
+//! product channel (made before it was recorded) gives a summary without the product's size.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::{machine_summary, ReportError, SENSORS_TOPIC};
+use super::{
+    machine_summary, ReportError, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC,
+    FORCE_PROFILE_UPPER_TOPIC, PRODUCT_TOPIC, SENSORS_TOPIC,
+};
 use crate::machine::steady::{summarise_window, worst_change};
 use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
 use crate::record::{self, ScalarSeries};
 
-/// The recorded profile channels, in the order of [`SensorBlock`]'s profiles: the force from
-/// the gap to 100 mm above it, the force 100–200 mm above it, the mass flow below the gap.
+/// The recorded profile channels, in the order of [`SensorBlock`]'s profiles.
 const PROFILE_TOPICS: [&str; 3] = [
-    "/machine/force_profile",
-    "/machine/force_profile_upper",
-    "/machine/flow_profile",
+    FORCE_PROFILE_TOPIC,
+    FORCE_PROFILE_UPPER_TOPIC,
+    FLOW_PROFILE_TOPIC,
 ];
 
 /// The summary of the machine run recorded in `recording` over the sensor blocks whose middle
@@ -64,10 +66,16 @@ pub fn summary_over_window(
     }
     let mut summary = summarise_window(&window, &machine);
     let (change, quantity) = worst_change(&window);
+    let product_note = if window[0].product_kg_per_s.is_empty()
+        && machine.product_passing_45um_percent.is_some()
+    {
+        format!("; the recording has no {PRODUCT_TOPIC}, so the product's size is left out")
+    } else {
+        String::new()
+    };
     summary.steady_note = format!(
         "chosen by the user: {} blocks; gap, power and throughput within {:.1} % between its \
-         halves (the {quantity} most); the DEM's product size is not recorded per block, so \
-         it is left out",
+         halves (the {quantity} most){product_note}",
         window.len(),
         100.0 * change
     );
@@ -102,6 +110,16 @@ fn sensor_blocks(channels: &BTreeMap<String, ScalarSeries>) -> Result<Vec<Sensor
             Ok(&series.rows)
         })
         .collect::<Result<Vec<_>, String>>()?;
+    // Recordings of runs without breakage, and those made before the channel was added, have
+    // no product.
+    let product = match channels.get(PRODUCT_TOPIC) {
+        Some(series) if series.times_ns != sensors.times_ns => {
+            return Err(format!(
+                "the channel {PRODUCT_TOPIC} is not logged at the times of {SENSORS_TOPIC}"
+            ))
+        }
+        other => other.map(|series| &series.rows),
+    };
     let ends_s: Vec<f64> = sensors.times_ns.iter().map(|&t| t as f64 * 1e-9).collect();
     Ok((0..ends_s.len())
         .map(|k| {
@@ -118,7 +136,7 @@ fn sensor_blocks(channels: &BTreeMap<String, ScalarSeries>) -> Result<Vec<Sensor
                 force_profile_n: profiles[0][k].clone(),
                 force_profile_upper_n: profiles[1][k].clone(),
                 flow_profile_kg_per_s: profiles[2][k].clone(),
-                product_kg_per_s: Vec::new(),
+                product_kg_per_s: product.map_or_else(Vec::new, |rows| rows[k].clone()),
             }
         })
         .collect())

@@ -547,7 +547,7 @@ fn run_coupled(
         }
     }
     if let (Some(r), Some(s)) = (recording.as_mut(), sensors.as_ref()) {
-        if let Err(e) = r.add_machine_channels(s.layout().bins) {
+        if let Err(e) = r.add_machine_channels(s.layout().bins, s.measures_product()) {
             error.get_or_insert(e);
         }
     }

@@ -17,11 +17,15 @@ use hpgr_dem::{Dem, Wrench};
 use hpgr_mbd::{Causality, CoSimulationUnit};
 
 use crate::cosim::{CouplingStats, StepRecord};
+use crate::machine::sensors::PRODUCT_CLASSES;
 use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
 use crate::record::{
     LogLevel, RecordError, RecordSummary, Recorder, RunMetadata, ScalarChannel, Transform,
 };
-use crate::report::{MACHINE_METADATA_NAME, SENSORS_TOPIC, SUMMARY_JSON_KEY};
+use crate::report::{
+    product_field, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC, FORCE_PROFILE_UPPER_TOPIC,
+    MACHINE_METADATA_NAME, PRODUCT_TOPIC, SENSORS_TOPIC, SUMMARY_JSON_KEY,
+};
 
 use super::scene_view::scene_update;
 use super::RunError;
@@ -99,6 +103,8 @@ struct MachineChannels {
     force_profile: ScalarChannel,
     force_profile_upper: ScalarChannel,
     flow_profile: ScalarChannel,
+    /// `/machine/product`, with breakage only.
+    product: Option<ScalarChannel>,
 }
 
 /// Integer nanoseconds of simulated time.
@@ -306,20 +312,30 @@ impl RunRecording {
         Ok(())
     }
 
-    /// Adds the machine's channels: `/machine/sensors` ([`SENSOR_FIELDS`]) and the profiles
-    /// `/machine/force_profile`, `/machine/force_profile_upper` (`bin_000_n` …) and
-    /// `/machine/flow_profile` (`bin_000_kg_per_s` …) of `bins` bins.
-    pub fn add_machine_channels(&mut self, bins: usize) -> Result<(), RunError> {
+    /// Adds the machine's channels: [`SENSORS_TOPIC`] ([`SENSOR_FIELDS`]), the profiles
+    /// [`FORCE_PROFILE_TOPIC`], [`FORCE_PROFILE_UPPER_TOPIC`] (`bin_000_n` …) and
+    /// [`FLOW_PROFILE_TOPIC`] (`bin_000_kg_per_s` …) of `bins` bins, and with `product` (the
+    /// DEM breaks particles) the product's mass rate per bin and size class on
+    /// [`PRODUCT_TOPIC`] ([`product_field`]).
+    pub fn add_machine_channels(&mut self, bins: usize, product: bool) -> Result<(), RunError> {
         let names = |unit: &str| -> Vec<String> {
             (0..bins).map(|k| format!("bin_{k:03}_{unit}")).collect()
         };
         let r = &mut self.recorder;
+        let product = if product {
+            let fields: Vec<String> = (0..bins)
+                .flat_map(|k| (0..PRODUCT_CLASSES).map(move |c| product_field(k, c)))
+                .collect();
+            Some(r.add_scalar_channel(PRODUCT_TOPIC, &fields)?)
+        } else {
+            None
+        };
         self.machine = Some(MachineChannels {
             sensors: r.add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)?,
-            force_profile: r.add_scalar_channel("/machine/force_profile", &names("n"))?,
-            force_profile_upper: r
-                .add_scalar_channel("/machine/force_profile_upper", &names("n"))?,
-            flow_profile: r.add_scalar_channel("/machine/flow_profile", &names("kg_per_s"))?,
+            force_profile: r.add_scalar_channel(FORCE_PROFILE_TOPIC, &names("n"))?,
+            force_profile_upper: r.add_scalar_channel(FORCE_PROFILE_UPPER_TOPIC, &names("n"))?,
+            flow_profile: r.add_scalar_channel(FLOW_PROFILE_TOPIC, &names("kg_per_s"))?,
+            product,
         });
         Ok(())
     }
@@ -337,6 +353,10 @@ impl RunRecording {
             .write_scalars(m.force_profile_upper, t, &block.force_profile_upper_n)?;
         self.recorder
             .write_scalars(m.flow_profile, t, &block.flow_profile_kg_per_s)?;
+        if let Some(product) = m.product {
+            self.recorder
+                .write_scalars(product, t, &block.product_kg_per_s)?;
+        }
         Ok(())
     }
 
