@@ -283,6 +283,21 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     // of a run with breakage included.
     let again = summary_over_window(&recording, m.steady_start_s, None).unwrap();
     assert_same_figures(&again, &m, &name);
+    // Cut short, as by a killed run, it still gives the machine and the figures of its blocks.
+    let bytes = std::fs::read(&recording).unwrap();
+    let cut = recording.with_extension("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    let partial = summary_over_window(&cut, 0.0, None).unwrap();
+    assert_eq!(
+        partial.profile_bin_centres_m, m.profile_bin_centres_m,
+        "{name}"
+    );
+    assert_eq!(partial.roll_length_m, m.roll_length_m, "{name}");
+    assert!(partial.fed_kg.is_nan(), "{name}");
+    assert!(
+        partial.steady_end_s > 0.0 && partial.gap_m.is_finite(),
+        "{name}"
+    );
     assert_eq!(
         m.product_sieves_mm.is_empty(),
         scene.file.breakage.is_none(),

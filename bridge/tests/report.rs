@@ -9,8 +9,8 @@ use hpgr_bridge::machine::sensors::PRODUCT_SIEVES_M;
 use hpgr_bridge::machine::{MachineSummary, SENSOR_FIELDS};
 use hpgr_bridge::record::{Recorder, RunMetadata};
 use hpgr_bridge::report::{
-    product_field, summary_over_window, write_report, ReportError, MACHINE_METADATA_NAME,
-    PRODUCT_TOPIC, REPORT_FILES, SENSORS_TOPIC, SUMMARY_JSON_KEY,
+    product_field, summary_over_window, write_report, ReportError, MACHINE_LAYOUT_METADATA_NAME,
+    MACHINE_METADATA_NAME, PRODUCT_TOPIC, REPORT_FILES, SENSORS_TOPIC, SUMMARY_JSON_KEY,
 };
 
 /// A fresh folder for one test.
@@ -388,9 +388,24 @@ const PROFILES: [(&str, &str, [f64; 4]); 3] = [
 /// Records a synthetic machine run as `hpgr run` does: one message per 10 ms sensor block on
 /// the sensors and the profile channels, logged at the block's end (0.01–1 s), and the summary.
 /// With `product`, also the product channel: in bin 0, 1 kg/s below 45 µm and 3 kg/s above
-/// the top sieve, nothing elsewhere.
-fn record_blocks(path: &Path, product: bool) {
+/// the top sieve, nothing elsewhere. The machine's layout is written first; the summary only
+/// when `finished`.
+fn record_blocks(path: &Path, product: bool, finished: bool) {
     let mut recorder = Recorder::create(path, &RunMetadata::new()).unwrap();
+    let geometry = MachineSummary {
+        roll_diameter_m: 1.4,
+        roll_length_m: 0.8,
+        speed_m_per_s: 1.5,
+        profile_bin_centres_m: summary().profile_bin_centres_m,
+        ..MachineSummary::default()
+    };
+    let entries = BTreeMap::from([(
+        SUMMARY_JSON_KEY.to_string(),
+        serde_json::to_string(&geometry).unwrap(),
+    )]);
+    recorder
+        .add_metadata(MACHINE_LAYOUT_METADATA_NAME, &entries)
+        .unwrap();
     let sensors = recorder
         .add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)
         .unwrap();
@@ -429,13 +444,15 @@ fn record_blocks(path: &Path, product: bool) {
             recorder.write_scalars(channel, t_ns, &rates).unwrap();
         }
     }
-    let entries = BTreeMap::from([(
-        SUMMARY_JSON_KEY.to_string(),
-        serde_json::to_string(&summary()).unwrap(),
-    )]);
-    recorder
-        .add_metadata(MACHINE_METADATA_NAME, &entries)
-        .unwrap();
+    if finished {
+        let entries = BTreeMap::from([(
+            SUMMARY_JSON_KEY.to_string(),
+            serde_json::to_string(&summary()).unwrap(),
+        )]);
+        recorder
+            .add_metadata(MACHINE_METADATA_NAME, &entries)
+            .unwrap();
+    }
     recorder.finish().unwrap();
 }
 
@@ -452,7 +469,7 @@ fn block_mean(field: &str, first: u64, last: u64) -> f64 {
 fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     let dir = test_dir("window");
     let recording = dir.join("run.mcap");
-    record_blocks(&recording, false);
+    record_blocks(&recording, false, true);
     // Blocks 41–90: 0.40–0.90 s.
     let whole = summary_over_window(&recording, 0.4, Some(0.9)).unwrap();
     assert!((whole.steady_start_s - 0.4).abs() < 1e-9);
@@ -508,7 +525,23 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     );
     let err = summary_over_window(&recording, 0.6, Some(0.5)).unwrap_err();
     assert!(err.to_string().contains("its end must be later"), "{err}");
-    // A recording without the machine summary (a failed run) cannot be summarised.
+    // A run that did not finish: the machine from its layout, the figures from its blocks, the
+    // whole-run masses unknown.
+    let unfinished = dir.join("unfinished.mcap");
+    record_blocks(&unfinished, false, false);
+    let partial = summary_over_window(&unfinished, 0.4, Some(0.9)).unwrap();
+    assert_eq!(partial.power_w, whole.power_w);
+    assert_eq!(partial.force_profile_n, whole.force_profile_n);
+    assert!(partial.fed_kg.is_nan() && partial.mass_balance_error().is_nan());
+    assert!(
+        partial.steady_note.contains("did not finish"),
+        "{}",
+        partial.steady_note
+    );
+    let json = serde_json::to_string(&partial).unwrap();
+    let back: MachineSummary = serde_json::from_str(&json).unwrap();
+    assert!(back.held_kg.is_nan(), "{json}");
+    // Without even the layout (not a run's recording), it cannot be summarised.
     let bare = dir.join("bare.mcap");
     record(&bare, SENSORS_TOPIC, &SENSOR_FIELDS, None);
     let err = summary_over_window(&bare, 0.4, None).unwrap_err();
@@ -517,7 +550,7 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
 
     // With the product channel (a run with breakage), the window's product is its blocks'.
     let with_product = dir.join("product.mcap");
-    record_blocks(&with_product, true);
+    record_blocks(&with_product, true, true);
     let late = summary_over_window(&with_product, 0.5, None).unwrap();
     assert!((late.product_passing_45um_percent.unwrap() - 25.0).abs() < 1e-12);
     assert_eq!(late.product_passing_45um_percent_by_bin[0], Some(25.0));
@@ -529,7 +562,7 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
 fn the_command_line_writes_a_window_summary_that_the_pbm_takes() {
     let dir = test_dir("window-cli");
     let recording = dir.join("run.mcap");
-    record_blocks(&recording, true);
+    record_blocks(&recording, true, true);
     let json = dir.join("late.json");
     let hpgr = || Command::new(env!("CARGO_BIN_EXE_hpgr"));
     let output = hpgr()

@@ -100,9 +100,10 @@ fn choose_window(blocks: &[SensorBlock], layout: &MachineLayout) -> (usize, bool
     (k.min(n.saturating_sub(1)), false, note)
 }
 
-/// The summary over the steady window of `blocks`; the mass figures are filled in by the caller.
-pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSummary {
-    let mut machine = MachineSummary {
+/// The machine of `layout` as a summary without figures: its roll diameter, length, speed and
+/// profile bins.
+pub fn machine_geometry(layout: &MachineLayout) -> MachineSummary {
+    MachineSummary {
         roll_diameter_m: layout.diameter_m,
         roll_length_m: layout.length_m,
         speed_m_per_s: layout.speed_m_per_s,
@@ -110,7 +111,12 @@ pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSumma
             .map(|k| layout.bins_start_m + (k as f64 + 0.5) * layout.bin_width_m)
             .collect(),
         ..MachineSummary::default()
-    };
+    }
+}
+
+/// The summary over the steady window of `blocks`; the mass figures are filled in by the caller.
+pub fn summarise(blocks: &[SensorBlock], layout: &MachineLayout) -> MachineSummary {
+    let mut machine = machine_geometry(layout);
     if blocks.is_empty() {
         machine.steady_note = "no sensor samples".into();
         return machine;

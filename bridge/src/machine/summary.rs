@@ -61,15 +61,19 @@ pub struct MachineSummary {
     pub force_profile_upper_n: Vec<f64>,
     /// Mass flow per bin just below the gap, kg/s.
     pub flow_profile_kg_per_s: Vec<f64>,
-    /// Mass fed into the machine over the whole run, kg.
+    /// Mass fed into the machine over the whole run, kg (this and the three masses below are
+    /// NaN, `null` in JSON, in a summary made from the recording of a run that did not finish).
+    #[serde(deserialize_with = "nan_if_null")]
     pub fed_kg: f64,
     /// Mass discharged (removed below the rolls) over the whole run, kg.
+    #[serde(deserialize_with = "nan_if_null")]
     pub discharged_kg: f64,
     /// Mass held in the machine at the end, kg.
+    #[serde(deserialize_with = "nan_if_null")]
     pub held_kg: f64,
     /// Mass the breakage events sent to the fines ledger over the whole run, kg (part of the
     /// discharge: fines leave with the flow).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "nan_if_null")]
     pub fines_kg: f64,
     /// Sieves of the product's size distribution, mm (empty without breakage).
     #[serde(default)]
@@ -87,9 +91,10 @@ pub struct MachineSummary {
 }
 
 impl MachineSummary {
-    /// `fed − held − discharged − fines` relative to `fed` (0 when nothing was fed).
+    /// `fed − held − discharged − fines` relative to `fed` (0 when nothing was fed, NaN when the
+    /// masses are unknown).
     pub fn mass_balance_error(&self) -> f64 {
-        if self.fed_kg > 0.0 {
+        if self.fed_kg > 0.0 || self.fed_kg.is_nan() {
             (self.fed_kg - self.held_kg - self.discharged_kg - self.fines_kg) / self.fed_kg
         } else {
             0.0
@@ -148,7 +153,10 @@ impl MachineSummary {
             ),
             (
                 "mass balance (fed − held − discharged − fines) / fed",
-                format!("{:.2e}", self.mass_balance_error()),
+                match self.mass_balance_error() {
+                    e if e.is_finite() => format!("{e:.2e}"),
+                    _ => "–".to_string(),
+                },
             ),
         ];
         let mut out = format!(

@@ -5,15 +5,17 @@
 //! The blocks are read back from `/machine/sensors`, the profile channels and, with breakage,
 //! `/machine/product` (each message is one block, logged at its end; a block starts where the
 //! one before it ended). The machine (roll diameter, length, speed, profile bins) and the
-//! whole-run masses come from the recording's machine summary. A recording without the
-//! product channel (made before it was recorded) gives a summary without the product's size.
+//! whole-run masses come from the recording's machine summary; for a run that did not finish
+//! (killed, or still running), the machine comes from the layout recorded at its start and the
+//! masses are unknown (NaN). A recording without the product channel (made before it was
+//! recorded) gives a summary without the product's size.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::{
-    machine_summary, ReportError, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC,
-    FORCE_PROFILE_UPPER_TOPIC, PRODUCT_TOPIC, SENSORS_TOPIC,
+    machine_summary, summary_record, ReportError, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC,
+    FORCE_PROFILE_UPPER_TOPIC, MACHINE_LAYOUT_METADATA_NAME, PRODUCT_TOPIC, SENSORS_TOPIC,
 };
 use crate::machine::steady::{summarise_window, worst_change};
 use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
@@ -45,7 +47,20 @@ pub fn summary_over_window(
         )));
     }
     let info = record::info(recording)?;
-    let machine = machine_summary(recording, &info)?.map_err(&window_error)?;
+    // A run that did not finish has no summary: its machine is the one recorded at its start,
+    // and its whole-run masses are unknown.
+    let (machine, finished) = match machine_summary(recording, &info)? {
+        Ok(machine) => (machine, true),
+        Err(reason) => {
+            let mut machine = summary_record(recording, &info, MACHINE_LAYOUT_METADATA_NAME)?
+                .map_err(|layout| window_error(format!("{reason}; {layout}")))?;
+            machine.fed_kg = f64::NAN;
+            machine.discharged_kg = f64::NAN;
+            machine.held_kg = f64::NAN;
+            machine.fines_kg = f64::NAN;
+            (machine, false)
+        }
+    };
     let channels = record::read_scalar_channels(recording)?;
     let blocks = sensor_blocks(&channels).map_err(&window_error)?;
     // A block belongs to the window its middle lies in, so that times rounded to a few
@@ -66,6 +81,11 @@ pub fn summary_over_window(
     }
     let mut summary = summarise_window(&window, &machine);
     let (change, quantity) = worst_change(&window);
+    let unfinished_note = if finished {
+        ""
+    } else {
+        "; the run did not finish (no machine summary), so its whole-run masses are unknown"
+    };
     let product_note = if window[0].product_kg_per_s.is_empty()
         && machine.product_passing_45um_percent.is_some()
     {
@@ -75,7 +95,7 @@ pub fn summary_over_window(
     };
     summary.steady_note = format!(
         "chosen by the user: {} blocks; gap, power and throughput within {:.1} % between its \
-         halves (the {quantity} most){product_note}",
+         halves (the {quantity} most){product_note}{unfinished_note}",
         window.len(),
         100.0 * change
     );
@@ -100,27 +120,35 @@ fn sensor_blocks(channels: &BTreeMap<String, ScalarSeries>) -> Result<Vec<Sensor
         .collect::<Result<_, _>>()?;
     let profiles = PROFILE_TOPICS
         .iter()
-        .map(|&topic| {
-            let series = channel(topic)?;
-            if series.times_ns != sensors.times_ns {
-                return Err(format!(
-                    "the channel {topic} is not logged at the times of {SENSORS_TOPIC}"
-                ));
-            }
-            Ok(&series.rows)
-        })
+        .map(|&topic| channel(topic))
         .collect::<Result<Vec<_>, String>>()?;
     // Recordings of runs without breakage, and those made before the channel was added, have
     // no product.
-    let product = match channels.get(PRODUCT_TOPIC) {
-        Some(series) if series.times_ns != sensors.times_ns => {
+    let product = channels.get(PRODUCT_TOPIC);
+    let block_channels: Vec<(&str, &ScalarSeries)> = PROFILE_TOPICS
+        .iter()
+        .copied()
+        .zip(profiles.iter().copied())
+        .chain(product.map(|series| (PRODUCT_TOPIC, series)))
+        .collect();
+    // A recording cut short (a killed run) may end inside a block's messages: the blocks are
+    // those that every channel has.
+    let n = block_channels
+        .iter()
+        .map(|(_, series)| series.times_ns.len())
+        .fold(sensors.times_ns.len(), usize::min);
+    for (topic, series) in &block_channels {
+        let cut_inside_a_block = series.times_ns.len().max(sensors.times_ns.len()) <= n + 1;
+        if !cut_inside_a_block || series.times_ns[..n] != sensors.times_ns[..n] {
             return Err(format!(
-                "the channel {PRODUCT_TOPIC} is not logged at the times of {SENSORS_TOPIC}"
-            ))
+                "the channel {topic} is not logged at the times of {SENSORS_TOPIC}"
+            ));
         }
-        other => other.map(|series| &series.rows),
-    };
-    let ends_s: Vec<f64> = sensors.times_ns.iter().map(|&t| t as f64 * 1e-9).collect();
+    }
+    let ends_s: Vec<f64> = sensors.times_ns[..n]
+        .iter()
+        .map(|&t| t as f64 * 1e-9)
+        .collect();
     Ok((0..ends_s.len())
         .map(|k| {
             // The first block's start is not recorded: it is taken one block length before
@@ -133,10 +161,10 @@ fn sensor_blocks(channels: &BTreeMap<String, ScalarSeries>) -> Result<Vec<Sensor
                 start_s,
                 end_s: ends_s[k],
                 values: std::array::from_fn(|f| columns[f][k]),
-                force_profile_n: profiles[0][k].clone(),
-                force_profile_upper_n: profiles[1][k].clone(),
-                flow_profile_kg_per_s: profiles[2][k].clone(),
-                product_kg_per_s: product.map_or_else(Vec::new, |rows| rows[k].clone()),
+                force_profile_n: profiles[0].rows[k].clone(),
+                force_profile_upper_n: profiles[1].rows[k].clone(),
+                flow_profile_kg_per_s: profiles[2].rows[k].clone(),
+                product_kg_per_s: product.map_or_else(Vec::new, |series| series.rows[k].clone()),
             }
         })
         .collect())

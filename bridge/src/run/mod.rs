@@ -19,7 +19,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::cosim::{CoSimulation, CosimError, DemBed};
-use crate::machine::steady::summarise;
+use crate::machine::steady::{machine_geometry, summarise};
 use crate::machine::{MachineLayout, MachineSensors, MachineSummary, SensorBlock, StepObservation};
 use crate::record::{LogLevel, RecordError, RunMetadata};
 use crate::scene::particle_csv::final_particles_csv;
@@ -547,7 +547,8 @@ fn run_coupled(
         }
     }
     if let (Some(r), Some(s)) = (recording.as_mut(), sensors.as_ref()) {
-        if let Err(e) = r.add_machine_channels(s.layout().bins, s.measures_product()) {
+        if let Err(e) = r.add_machine_channels(&machine_geometry(s.layout()), s.measures_product())
+        {
             error.get_or_insert(e);
         }
     }
