@@ -51,9 +51,16 @@ pub fn summary_over_window(
     // and its whole-run masses are unknown.
     let (machine, finished) = match machine_summary(recording, &info)? {
         Ok(machine) => (machine, true),
-        Err(reason) => {
+        Err(_) if info.metadata_record(MACHINE_LAYOUT_METADATA_NAME).is_none() => {
+            return Err(window_error(format!(
+                "the recording has neither the machine summary of a finished run nor the \
+                 {MACHINE_LAYOUT_METADATA_NAME:?} metadata record that runs write at their start \
+                 (since 2026-12-20): it is an older unfinished run's, or not a machine run's"
+            )));
+        }
+        Err(_) => {
             let mut machine = summary_record(recording, &info, MACHINE_LAYOUT_METADATA_NAME)?
-                .map_err(|layout| window_error(format!("{reason}; {layout}")))?;
+                .map_err(&window_error)?;
             machine.fed_kg = f64::NAN;
             machine.discharged_kg = f64::NAN;
             machine.held_kg = f64::NAN;
@@ -74,8 +81,14 @@ pub fn summary_over_window(
         return Err(window_error("the recording has no sensor blocks".into()));
     };
     if window.is_empty() {
+        let end = if to_s.is_finite() {
+            format!("{to_s} s")
+        } else {
+            "the end".into()
+        };
         return Err(window_error(format!(
-            "no sensor block has its middle within {from_s}–{to_s} s; the blocks cover {:.4}–{:.4} s",
+            "no sensor block has its middle between {from_s} s and {end}; the blocks cover \
+             {:.4}–{:.4} s",
             first.start_s, last.end_s
         )));
     }
@@ -154,7 +167,7 @@ fn sensor_blocks(channels: &BTreeMap<String, ScalarSeries>) -> Result<Vec<Sensor
             // The first block's start is not recorded: it is taken one block length before
             // its end.
             let start_s = match k {
-                0 => ends_s[0] - ends_s.get(1).map_or(0.0, |t1| t1 - ends_s[0]),
+                0 => (2.0 * ends_s[0] - ends_s.get(1).unwrap_or(&ends_s[0])).max(0.0),
                 _ => ends_s[k - 1],
             };
             SensorBlock {
