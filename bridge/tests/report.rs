@@ -9,7 +9,7 @@ use hpgr_bridge::machine::sensors::PRODUCT_SIEVES_M;
 use hpgr_bridge::machine::{MachineSummary, SENSOR_FIELDS};
 use hpgr_bridge::record::{Recorder, RunMetadata};
 use hpgr_bridge::report::{
-    product_field, summary_over_window, write_report, ReportError, MACHINE_LAYOUT_METADATA_NAME,
+    product_field, summary_over_window, write_report, ReportError, MACHINE_LAYOUT_JSON_KEY,
     MACHINE_METADATA_NAME, PRODUCT_TOPIC, REPORT_FILES, SENSORS_TOPIC, SUMMARY_JSON_KEY,
 };
 
@@ -388,10 +388,9 @@ const PROFILES: [(&str, &str, [f64; 4]); 3] = [
 /// Records a synthetic machine run as `hpgr run` does: one message per 10 ms sensor block on
 /// the sensors and the profile channels, logged at the block's end (0.01–1 s), and the summary.
 /// With `product`, also the product channel: in bin 0, 1 kg/s below 45 µm and 3 kg/s above
-/// the top sieve, nothing elsewhere. The machine's layout is written first; the summary only
-/// when `finished`.
+/// the top sieve, nothing elsewhere. The machine's layout goes with the run's metadata; the
+/// summary is written only when `finished`.
 fn record_blocks(path: &Path, product: bool, finished: bool) {
-    let mut recorder = Recorder::create(path, &RunMetadata::new()).unwrap();
     let geometry = MachineSummary {
         roll_diameter_m: 1.4,
         roll_length_m: 0.8,
@@ -399,13 +398,12 @@ fn record_blocks(path: &Path, product: bool, finished: bool) {
         profile_bin_centres_m: summary().profile_bin_centres_m,
         ..MachineSummary::default()
     };
-    let entries = BTreeMap::from([(
-        SUMMARY_JSON_KEY.to_string(),
+    let mut metadata = RunMetadata::new();
+    metadata.insert(
+        MACHINE_LAYOUT_JSON_KEY,
         serde_json::to_string(&geometry).unwrap(),
-    )]);
-    recorder
-        .add_metadata(MACHINE_LAYOUT_METADATA_NAME, &entries)
-        .unwrap();
+    );
+    let mut recorder = Recorder::create(path, &metadata).unwrap();
     let sensors = recorder
         .add_scalar_channel(SENSORS_TOPIC, &SENSOR_FIELDS)
         .unwrap();

@@ -43,10 +43,10 @@ pub fn product_field(bin: usize, class: usize) -> String {
 pub const MACHINE_METADATA_NAME: &str = "machine";
 /// The key of that record holding the [`MachineSummary`] as JSON (SI units).
 pub const SUMMARY_JSON_KEY: &str = "summary_json";
-/// The name of the metadata record with the machine's geometry (a [`MachineSummary`] without
-/// figures, under [`SUMMARY_JSON_KEY`]), written when the run starts, so that the recording of
-/// a run that did not finish can still be summarised (`hpgr summary`).
-pub const MACHINE_LAYOUT_METADATA_NAME: &str = "machine_layout";
+/// The key, in the run's metadata record ([`RUN_METADATA_NAME`], written when the run starts),
+/// of the machine's geometry as JSON (a [`MachineSummary`] without figures), so that the
+/// recording of a run that did not finish can still be summarised (`hpgr summary`).
+pub const MACHINE_LAYOUT_JSON_KEY: &str = "machine_layout_json";
 
 /// The files [`write_report`] writes, in this order: the gap (mm), the power (kW) and the
 /// throughput (t/h) against time (s), the force (kN) and the mass flow (t/h) per bin against the
@@ -176,33 +176,26 @@ fn machine_summary(
     recording: &Path,
     info: &RecordingInfo,
 ) -> Result<Result<MachineSummary, String>, ReportError> {
-    summary_record(recording, info, MACHINE_METADATA_NAME)
-}
-
-/// The [`MachineSummary`] in the metadata record `name` of the recording; `Err` with the reason
-/// it is missing.
-fn summary_record(
-    recording: &Path,
-    info: &RecordingInfo,
-    name: &str,
-) -> Result<Result<MachineSummary, String>, ReportError> {
-    let Some(record) = info.metadata_record(name) else {
+    let Some(record) = info.metadata_record(MACHINE_METADATA_NAME) else {
         return Ok(Err(format!(
-            "the recording has no {name:?} metadata record (a run that failed or was stopped \
-             before its end does not write it)"
+            "the recording has no {MACHINE_METADATA_NAME:?} metadata record (a run that failed \
+             or was stopped before its end does not write it)"
         )));
     };
     let Some(json) = record.entries.get(SUMMARY_JSON_KEY) else {
         return Ok(Err(format!(
-            "the recording's {name:?} metadata record has no {SUMMARY_JSON_KEY}"
+            "the recording's {MACHINE_METADATA_NAME:?} metadata record has no {SUMMARY_JSON_KEY}"
         )));
     };
-    serde_json::from_str(json)
-        .map(Ok)
-        .map_err(|e| ReportError::BadSummary {
-            path: recording.to_path_buf(),
-            reason: e.to_string(),
-        })
+    parse_summary(recording, json).map(Ok)
+}
+
+/// The [`MachineSummary`] in `json`, read from `recording`'s metadata.
+fn parse_summary(recording: &Path, json: &str) -> Result<MachineSummary, ReportError> {
+    serde_json::from_str(json).map_err(|e| ReportError::BadSummary {
+        path: recording.to_path_buf(),
+        reason: e.to_string(),
+    })
 }
 
 /// The bed in the nip over the steady window.

@@ -6,20 +6,20 @@
 //! `/machine/product` (each message is one block, logged at its end; a block starts where the
 //! one before it ended). The machine (roll diameter, length, speed, profile bins) and the
 //! whole-run masses come from the recording's machine summary; for a run that did not finish
-//! (killed, or still running), the machine comes from the layout recorded at its start and the
-//! masses are unknown (NaN). A recording without the product channel (made before it was
+//! (killed, or still running), the machine comes from the layout in the run's metadata
+//! (written at its start) and the masses are unknown (NaN). A recording without the product channel (made before it was
 //! recorded) gives a summary without the product's size.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::{
-    machine_summary, summary_record, ReportError, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC,
-    FORCE_PROFILE_UPPER_TOPIC, MACHINE_LAYOUT_METADATA_NAME, PRODUCT_TOPIC, SENSORS_TOPIC,
+    machine_summary, parse_summary, ReportError, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC,
+    FORCE_PROFILE_UPPER_TOPIC, MACHINE_LAYOUT_JSON_KEY, PRODUCT_TOPIC, SENSORS_TOPIC,
 };
 use crate::machine::steady::{summarise_window, worst_change};
 use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
-use crate::record::{self, ScalarSeries};
+use crate::record::{self, ScalarSeries, RUN_METADATA_NAME};
 
 /// The recorded profile channels, in the order of [`SensorBlock`]'s profiles.
 const PROFILE_TOPICS: [&str; 3] = [
@@ -51,16 +51,19 @@ pub fn summary_over_window(
     // and its whole-run masses are unknown.
     let (machine, finished) = match machine_summary(recording, &info)? {
         Ok(machine) => (machine, true),
-        Err(_) if info.metadata_record(MACHINE_LAYOUT_METADATA_NAME).is_none() => {
-            return Err(window_error(format!(
-                "the recording has neither the machine summary of a finished run nor the \
-                 {MACHINE_LAYOUT_METADATA_NAME:?} metadata record that runs write at their start \
-                 (since 2026-12-20): it is an older unfinished run's, or not a machine run's"
-            )));
-        }
         Err(_) => {
-            let mut machine = summary_record(recording, &info, MACHINE_LAYOUT_METADATA_NAME)?
-                .map_err(&window_error)?;
+            let layout = info
+                .metadata_record(RUN_METADATA_NAME)
+                .and_then(|run| run.entries.get(MACHINE_LAYOUT_JSON_KEY));
+            let Some(layout) = layout else {
+                return Err(window_error(format!(
+                    "the recording has neither the machine summary of a finished run nor the \
+                     machine's layout that runs record at their start ({MACHINE_LAYOUT_JSON_KEY} \
+                     in the {RUN_METADATA_NAME:?} metadata, since 2026-12-20): it is an older \
+                     unfinished run's, or not a machine run's"
+                )));
+            };
+            let mut machine = parse_summary(recording, layout)?;
             machine.fed_kg = f64::NAN;
             machine.discharged_kg = f64::NAN;
             machine.held_kg = f64::NAN;

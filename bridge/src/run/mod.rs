@@ -22,6 +22,7 @@ use crate::cosim::{CoSimulation, CosimError, DemBed};
 use crate::machine::steady::{machine_geometry, summarise};
 use crate::machine::{MachineLayout, MachineSensors, MachineSummary, SensorBlock, StepObservation};
 use crate::record::{LogLevel, RecordError, RunMetadata};
+use crate::report::MACHINE_LAYOUT_JSON_KEY;
 use crate::scene::particle_csv::final_particles_csv;
 use crate::scene::{BuiltScene, MbdChoice};
 use recording::RunRecording;
@@ -534,9 +535,19 @@ fn run_coupled(
     let mut recording = None;
     let mut error = None;
     if let Some(path) = &options.out {
+        // The machine's layout goes with the run's metadata, written first, so that the
+        // recording of a run that does not finish can still be summarised (`hpgr summary`).
+        let mut metadata = options.metadata.clone();
+        if let Some(s) = sensors.as_ref() {
+            let layout = machine_geometry(s.layout());
+            metadata.insert(
+                MACHINE_LAYOUT_JSON_KEY,
+                serde_json::to_string(&layout).unwrap_or_default(),
+            );
+        }
         match RunRecording::create(
             path,
-            &options.metadata,
+            &metadata,
             sim.bed().dem(),
             Some(sim.mbd()),
             particles_interval_s,
@@ -547,8 +558,7 @@ fn run_coupled(
         }
     }
     if let (Some(r), Some(s)) = (recording.as_mut(), sensors.as_ref()) {
-        if let Err(e) = r.add_machine_channels(&machine_geometry(s.layout()), s.measures_product())
-        {
+        if let Err(e) = r.add_machine_channels(s.layout().bins, s.measures_product()) {
             error.get_or_insert(e);
         }
     }

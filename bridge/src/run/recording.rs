@@ -24,8 +24,7 @@ use crate::record::{
 };
 use crate::report::{
     product_field, FLOW_PROFILE_TOPIC, FORCE_PROFILE_TOPIC, FORCE_PROFILE_UPPER_TOPIC,
-    MACHINE_LAYOUT_METADATA_NAME, MACHINE_METADATA_NAME, PRODUCT_TOPIC, SENSORS_TOPIC,
-    SUMMARY_JSON_KEY,
+    MACHINE_METADATA_NAME, PRODUCT_TOPIC, SENSORS_TOPIC, SUMMARY_JSON_KEY,
 };
 
 use super::scene_view::scene_update;
@@ -315,17 +314,10 @@ impl RunRecording {
 
     /// Adds the machine's channels: [`SENSORS_TOPIC`] ([`SENSOR_FIELDS`]), the profiles
     /// [`FORCE_PROFILE_TOPIC`], [`FORCE_PROFILE_UPPER_TOPIC`] (`bin_000_n` …) and
-    /// [`FLOW_PROFILE_TOPIC`] (`bin_000_kg_per_s` …) over the profile bins of `geometry` (the
-    /// machine's summary without figures, written as the metadata record
-    /// [`MACHINE_LAYOUT_METADATA_NAME`]), and with `product` (the DEM breaks particles) the
-    /// product's mass rate per bin and size class on [`PRODUCT_TOPIC`] ([`product_field`]).
-    pub fn add_machine_channels(
-        &mut self,
-        geometry: &MachineSummary,
-        product: bool,
-    ) -> Result<(), RunError> {
-        let bins = geometry.profile_bin_centres_m.len();
-        self.add_summary_metadata(MACHINE_LAYOUT_METADATA_NAME, geometry)?;
+    /// [`FLOW_PROFILE_TOPIC`] (`bin_000_kg_per_s` …) of `bins` bins, and with `product` (the
+    /// DEM breaks particles) the product's mass rate per bin and size class on
+    /// [`PRODUCT_TOPIC`] ([`product_field`]).
+    pub fn add_machine_channels(&mut self, bins: usize, product: bool) -> Result<(), RunError> {
         let names = |unit: &str| -> Vec<String> {
             (0..bins).map(|k| format!("bin_{k:03}_{unit}")).collect()
         };
@@ -371,18 +363,10 @@ impl RunRecording {
     /// Writes the machine's summary as the metadata record `machine` (key `summary_json`), for
     /// `hpgr report`; call it just before [`RunRecording::finish`].
     pub fn add_machine_summary(&mut self, summary: &MachineSummary) -> Result<(), RunError> {
-        self.add_summary_metadata(MACHINE_METADATA_NAME, summary)
-    }
-
-    /// Writes `summary` as JSON under [`SUMMARY_JSON_KEY`] in the metadata record `name`.
-    fn add_summary_metadata(
-        &mut self,
-        name: &str,
-        summary: &MachineSummary,
-    ) -> Result<(), RunError> {
         let json = serde_json::to_string(summary).unwrap_or_default();
         let entries = std::collections::BTreeMap::from([(SUMMARY_JSON_KEY.to_string(), json)]);
-        self.recorder.add_metadata(name, &entries)?;
+        self.recorder
+            .add_metadata(MACHINE_METADATA_NAME, &entries)?;
         Ok(())
     }
 
