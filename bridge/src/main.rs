@@ -591,15 +591,26 @@ fn window_summary_command(
     out: Option<&Path>,
 ) -> Result<()> {
     let machine = hpgr_bridge::report::summary_over_window(recording, from_s, to_s)?;
+    let json = serde_json::json!({
+        "recording": recording.display().to_string(),
+        "window_s": [machine.steady_start_s, machine.steady_end_s],
+        "machine": machine,
+    });
+    print_machine_summary(&machine, &json, out, "the window's summary")
+}
+
+/// Prints `machine`'s table and, with `out`, writes there `json`, the summary file that holds
+/// it (`what` names it in an error).
+fn print_machine_summary(
+    machine: &hpgr_bridge::machine::MachineSummary,
+    json: &serde_json::Value,
+    out: Option<&Path>,
+    what: &str,
+) -> Result<()> {
     print!("{}", machine.table_markdown());
     if let Some(out) = out {
-        let json = serde_json::json!({
-            "recording": recording.display().to_string(),
-            "window_s": [machine.steady_start_s, machine.steady_end_s],
-            "machine": machine,
-        });
         std::fs::write(out, format!("{json:#}\n"))
-            .with_context(|| format!("writing the window's summary to `{}`", out.display()))?;
+            .with_context(|| format!("writing {what} to `{}`", out.display()))?;
     }
     Ok(())
 }
@@ -626,17 +637,12 @@ fn compose_command(
             ends.display()
         )
     })?;
-    print!("{}", machine.table_markdown());
-    if let Some(out) = out {
-        let json = serde_json::json!({
-            "composed_from": { "slice": slice.display().to_string(), "ends": ends.display().to_string() },
-            "estimate": format!("{estimate:?}"),
-            "machine": machine,
-        });
-        std::fs::write(out, format!("{json:#}\n"))
-            .with_context(|| format!("writing the composed summary to `{}`", out.display()))?;
-    }
-    Ok(())
+    let json = serde_json::json!({
+        "composed_from": { "slice": slice.display().to_string(), "ends": ends.display().to_string() },
+        "estimate": format!("{estimate:?}"),
+        "machine": machine,
+    });
+    print_machine_summary(&machine, &json, out, "the composed summary")
 }
 
 fn pbm_command(
