@@ -96,14 +96,13 @@ pub fn compose_roll(
     let power_fixed_w = slice_scale * slice.power_fixed_w + ends.power_fixed_w;
     let power_floating_w = slice_scale * slice.power_floating_w + ends.power_floating_w;
     let power_w = power_fixed_w + power_floating_w;
-    let volume_rate_m3_per_s = slice.roll_diameter_m * roll_length_m * slice.speed_m_per_s;
     let (product_passing_percent, product_passing_45um_percent) = mixed_product(
         slice,
         slice_scale * slice.throughput_total_kg_per_s,
         ends,
         ends_flow,
     );
-    Ok(MachineSummary {
+    let mut roll = MachineSummary {
         steady_start_s: slice.steady_start_s,
         steady_end_s: slice.steady_end_s,
         steady_detected: slice.steady_detected && ends.steady_detected,
@@ -124,8 +123,6 @@ pub fn compose_roll(
         gap_nds_m: slice.gap_nds_m,
         gap_m: slice.gap_m,
         cylinder_force_n: slice.cylinder_force_n * roll_length_m / slice.roll_length_m,
-        specific_throughput_kg_per_m3: total / volume_rate_m3_per_s,
-        specific_energy_j_per_kg: power_w / total,
         profile_bin_centres_m: sections.iter().map(|s| s.centre_m).collect(),
         force_profile_n: sections.iter().map(|s| s.force_n).collect(),
         force_profile_upper_n: sections.iter().map(|s| s.force_upper_n).collect(),
@@ -140,7 +137,10 @@ pub fn compose_roll(
         product_passing_percent: product_passing_percent.unwrap_or_default(),
         product_passing_45um_percent,
         product_passing_45um_percent_by_bin: sections.iter().map(|s| s.passing_45um).collect(),
-    })
+        ..MachineSummary::default()
+    };
+    roll.set_specific_figures();
+    Ok(roll)
 }
 
 /// One profile bin of the composed roll.

@@ -155,14 +155,7 @@ pub fn summarise_window(window: &[SensorBlock], machine: &MachineSummary) -> Mac
         product_passing_45um_percent_by_bin: Vec::new(),
         ..machine.clone()
     };
-    let q = summary.throughput_total_kg_per_s;
-    summary.specific_throughput_kg_per_m3 =
-        q / (summary.roll_diameter_m * summary.roll_length_m * summary.speed_m_per_s);
-    summary.specific_energy_j_per_kg = if q > 0.0 {
-        summary.power_w / q
-    } else {
-        f64::NAN
-    };
+    summary.set_specific_figures();
     let profile = |get: fn(&SensorBlock) -> &Vec<f64>| -> Vec<f64> {
         let time: f64 = window.iter().map(|b| b.end_s - b.start_s).sum();
         (0..bins)

@@ -91,6 +91,15 @@ pub struct MachineSummary {
 }
 
 impl MachineSummary {
+    /// Sets the specific throughput Q/(D L U) and the specific energy P/Q (NaN without
+    /// throughput) from the total throughput, the power and the machine.
+    pub fn set_specific_figures(&mut self) {
+        let q = self.throughput_total_kg_per_s;
+        self.specific_throughput_kg_per_m3 =
+            q / (self.roll_diameter_m * self.roll_length_m * self.speed_m_per_s);
+        self.specific_energy_j_per_kg = if q > 0.0 { self.power_w / q } else { f64::NAN };
+    }
+
     /// `fed − held − discharged − fines` relative to `fed` (0 when nothing was fed, NaN when the
     /// masses are unknown).
     pub fn mass_balance_error(&self) -> f64 {
