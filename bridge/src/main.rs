@@ -10,7 +10,7 @@ use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
 use hpgr_bridge::record::RunMetadata;
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
-use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene};
+use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene, SceneOverride};
 use hpgr_dem::WallShape;
 
 /// HPGR simulator: DEM particle solver co-simulated with a multibody model.
@@ -49,11 +49,18 @@ enum Command {
         /// Run the machine's periodic slice ([machine.quick]) instead of its full length.
         #[arg(long)]
         quick: bool,
+        /// Set a scene key, as if the file said it (repeatable; e.g.
+        /// machine.press.specific_force_n_per_mm2=2.5, materials[0].youngs_modulus_pa=1e9).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<SceneOverride>,
     },
     /// Validates a scene without running it and describes it.
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
+        /// Set a scene key, as `hpgr run --set` does (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<SceneOverride>,
     },
     /// Lists a recording's channels, message counts, time range and run metadata.
     Info {
@@ -250,6 +257,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             final_particles,
             summary,
             quick,
+            overrides,
         } => run_command(
             &scene,
             RunFlags {
@@ -260,9 +268,10 @@ fn dispatch(cli: Cli) -> Result<()> {
                 final_particles,
                 summary,
                 quick,
+                overrides,
             },
         ),
-        Command::Check { scene } => check_command(&scene),
+        Command::Check { scene, overrides } => check_command(&scene, &overrides),
         Command::Info { recording } => {
             print!("{}", hpgr_bridge::record::info(&recording)?);
             Ok(())
@@ -341,14 +350,15 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
-/// Loads and builds a scene (a machine's periodic slice with `quick`), printing its warnings on
-/// stderr.
-fn load(path: &Path, quick: bool) -> Result<BuiltScene> {
-    let built = Scene::load(path)?.build_with(Generation { quick })?;
+/// Loads a scene with its overrides and builds it (a machine's periodic slice with `quick`),
+/// printing its warnings on stderr. Gives the scene's text as it runs beside it.
+fn load(path: &Path, overrides: &[SceneOverride], quick: bool) -> Result<(BuiltScene, String)> {
+    let scene = Scene::load_with(path, overrides)?;
+    let built = scene.build_with(Generation { quick })?;
     for w in &built.warnings {
         eprintln!("warning: {w}");
     }
-    Ok(built)
+    Ok((built, scene.text))
 }
 
 /// The flags of `hpgr run`.
@@ -360,6 +370,7 @@ struct RunFlags {
     final_particles: Option<PathBuf>,
     summary: Option<PathBuf>,
     quick: bool,
+    overrides: Vec<SceneOverride>,
 }
 
 fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
@@ -382,13 +393,16 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         builder = builder.num_threads(n);
     }
     let pool = builder.build().context("building the thread pool")?;
-    let mut scene = load(path, flags.quick)?;
-    let scene_text =
-        std::fs::read(path).with_context(|| format!("reading `{}`", path.display()))?;
+    let (mut scene, scene_text) = load(path, &flags.overrides, flags.quick)?;
     let mut metadata = RunMetadata::new();
     metadata
         .insert("scene_file", path.display().to_string())
-        .insert("scene", String::from_utf8_lossy(&scene_text).into_owned())
+        .insert("scene", scene_text.clone());
+    if !flags.overrides.is_empty() {
+        let set: Vec<String> = flags.overrides.iter().map(|o| o.to_string()).collect();
+        metadata.insert("scene_overrides", set.join(" "));
+    }
+    metadata
         .insert("hpgr_version", env!("CARGO_PKG_VERSION"))
         .insert(
             "command_line",
@@ -398,7 +412,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     let file_name = path
         .file_name()
         .map_or("scene.toml".into(), |n| n.to_string_lossy().into_owned());
-    metadata.attach(file_name, "application/toml", scene_text);
+    metadata.attach(file_name, "application/toml", scene_text.into_bytes());
     let options = RunOptions {
         until_s: flags.until,
         progress: true,
@@ -407,7 +421,11 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         out: flags.out,
         metadata,
     };
-    let name = path.display().to_string();
+    // The summary's label says what ran: the file and any key changed on the command line.
+    let mut name = path.display().to_string();
+    for o in &flags.overrides {
+        name += &format!(" --set {o}");
+    }
     let summary = pool.install(|| run(&mut scene, &name, &options));
     if let Some(out) = &flags.final_particles {
         write_final_particles(&scene, out)
@@ -463,8 +481,8 @@ fn exchange_command(round_trips: usize) -> Result<()> {
     Ok(())
 }
 
-fn check_command(path: &Path) -> Result<()> {
-    let scene = load(path, false)?;
+fn check_command(path: &Path, overrides: &[SceneOverride]) -> Result<()> {
+    let (scene, _) = load(path, overrides, false)?;
     let dem = &scene.dem;
     let mut kinds: Vec<(&str, usize)> = Vec::new();
     for w in dem.walls() {

@@ -149,3 +149,62 @@ fn a_composed_roll_goes_on_to_the_pbm() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `hpgr run --set`: the run is the file's with the key changed, and its recording says so; a
+/// bad key fails `hpgr check` naming the key and the file.
+#[test]
+fn a_run_records_its_overrides() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-set-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("set.mcap");
+    let summary = dir.join("set.json");
+    let status = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .args([
+            "run",
+            scene,
+            "--threads",
+            "1",
+            "--set",
+            "simulation.duration_s=0.004",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .arg("--summary")
+        .arg(&summary)
+        .output()
+        .unwrap();
+    assert!(status.status.success(), "{status:?}");
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let (t, dt) = (
+        run["simulated_time_s"].as_f64().unwrap(),
+        run["dt_s"].as_f64().unwrap(),
+    );
+    // The run ends at the nearest whole step (the file's own 0.02 s is 5 times as long).
+    assert!(
+        (t - 0.004).abs() <= 0.5 * dt,
+        "ran to {t} s (step {dt} s), not the 0.004 s set"
+    );
+    let info = hpgr_bridge::record::info(&out).unwrap();
+    let entries = &info.metadata_record("run").unwrap().entries;
+    assert_eq!(entries["scene_overrides"], "simulation.duration_s=0.004");
+    assert!(
+        entries["scene"].contains("duration_s = 0.004"),
+        "{}",
+        entries["scene"]
+    );
+    assert!(!entries["scene"].contains("duration_s = 0.02"));
+
+    let check = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .args(["check", scene, "--set", "simulation.duration=0.004"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&check.stderr);
+    assert!(!check.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("two-spheres.toml: simulation") && stderr.contains("`duration`"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -174,6 +174,7 @@ impl Scene {
         let scene = Scene {
             path: self.path.clone(),
             file: expanded,
+            text: self.text.clone(),
         };
         let mut built = scene.build_primitives()?;
         built.machine = Some(layout);

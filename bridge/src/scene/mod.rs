@@ -1,11 +1,12 @@
 //! Scenes: the TOML files that describe a run (README.md, "Scene format", documents every key).
 //!
 //! [`Scene::load`] reads and parses a file (an unknown key or a bad value is an error naming
-//! its path and the file); [`Scene::build`] resolves names and files, checks the values and
-//! makes the DEM solver.
+//! its path and the file), [`Scene::load_with`] with `--set` overrides applied;
+//! [`Scene::build`] resolves names and files, checks the values and makes the DEM solver.
 
 mod build;
 pub mod coupling;
+pub mod overrides;
 pub mod particle_csv;
 pub mod schema;
 
@@ -13,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 pub use build::BuiltScene;
 pub use coupling::{CoupledScene, MbdChoice};
+pub use overrides::SceneOverride;
 pub use schema::SceneFile;
 
 /// Name of the implicit fixed body that walls belong to by default.
@@ -72,36 +74,68 @@ pub struct Scene {
     pub path: PathBuf,
     /// Its contents.
     pub file: SceneFile,
+    /// Its TOML as it runs: the file's text or, with overrides, the file's keys with them set
+    /// (comments dropped). A run records this text.
+    pub text: String,
 }
 
 impl Scene {
     /// Reads and parses the scene file at `path`.
     pub fn load(path: &Path) -> Result<Self, SceneError> {
+        Self::load_with(path, &[])
+    }
+
+    /// Reads the scene file at `path` and parses it with `overrides` set in it, in order
+    /// (`hpgr run --set`). An error about a key names the file; its line and column are given
+    /// only without overrides, as the text parsed is then not the file's.
+    pub fn load_with(path: &Path, overrides: &[SceneOverride]) -> Result<Self, SceneError> {
         let text = std::fs::read_to_string(path).map_err(|error| SceneError::Read {
             path: path.to_path_buf(),
             error,
         })?;
-        Self::parse(&text, path)
+        if overrides.is_empty() {
+            return Self::parse(&text, path);
+        }
+        let name = path.display().to_string();
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| syntax_error(&name, &text, String::new(), e))?;
+        overrides::apply(&mut table, overrides).map_err(|(key, message)| SceneError::Invalid {
+            file: name.clone(),
+            key,
+            message,
+        })?;
+        let effective = toml::to_string(&table).map_err(|e| SceneError::Invalid {
+            file: name.clone(),
+            key: String::new(),
+            message: format!("the scene with its --set overrides cannot be written: {e}"),
+        })?;
+        Self::parse(&effective, path).map_err(|e| match e {
+            SceneError::Syntax {
+                file, key, message, ..
+            } => SceneError::Syntax {
+                file,
+                key,
+                message: format!("{message} (with --set applied)"),
+                location: None,
+            },
+            other => other,
+        })
     }
 
     /// Parses scene text; `path` names it in errors and anchors its relative file names.
     pub fn parse(text: &str, path: &Path) -> Result<Self, SceneError> {
         let name = path.display().to_string();
-        let syntax = |key: String, e: toml::de::Error| SceneError::Syntax {
-            file: name.clone(),
-            key,
-            message: e.message().trim_end().to_string(),
-            location: e.span().map(|s| line_column(text, s.start)),
-        };
-        let de = toml::Deserializer::parse(text).map_err(|e| syntax(String::new(), e))?;
+        let de = toml::Deserializer::parse(text)
+            .map_err(|e| syntax_error(&name, text, String::new(), e))?;
         let file: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
             let key = e.path().to_string();
             let key = if key == "." { String::new() } else { key };
-            syntax(key, e.into_inner())
+            syntax_error(&name, text, key, e.into_inner())
         })?;
         Ok(Self {
             path: path.to_path_buf(),
             file,
+            text: text.to_string(),
         })
     }
 
@@ -115,6 +149,16 @@ impl Scene {
             Some(dir) if !dir.as_os_str().is_empty() => dir.join(p),
             _ => p.to_path_buf(),
         }
+    }
+}
+
+/// A TOML error in the scene file `file` whose text is `text`, about the key `key`.
+fn syntax_error(file: &str, text: &str, key: String, e: toml::de::Error) -> SceneError {
+    SceneError::Syntax {
+        file: file.to_string(),
+        key,
+        message: e.message().trim_end().to_string(),
+        location: e.span().map(|s| line_column(text, s.start)),
     }
 }
 

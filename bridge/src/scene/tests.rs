@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::particle_csv::FINAL_PARTICLES_HEADER;
-use super::{Scene, SceneError};
+use super::{Scene, SceneError, SceneOverride};
 use crate::run::{run, write_final_particles, RunOptions};
 
 fn scenes_dir() -> PathBuf {
@@ -438,4 +438,95 @@ fn breakage_names_its_material_and_checks_its_parameters() {
     ));
     assert_eq!(e.key(), "breakage", "{e}");
     assert!(e.to_string().contains("real_youngs_modulus_pa"), "{e}");
+}
+
+/// `BASE` as a file in a scratch folder, and the scene loaded from it with `set` applied.
+fn load_base_with(test: &str, set: &[&str]) -> Result<Scene, SceneError> {
+    let path = scratch(test).join("base.toml");
+    std::fs::write(&path, BASE).unwrap();
+    let overrides: Vec<SceneOverride> = set.iter().map(|s| s.parse().unwrap()).collect();
+    Scene::load_with(&path, &overrides)
+}
+
+#[test]
+fn an_override_sets_a_key_as_the_file_would() {
+    let set = [
+        "simulation.duration_s = 0.002",
+        "materials[0].youngs_modulus_pa=2e8",
+        "particles[0].position_m=[0, 0, 0.02]",
+        "walls[0].material=ore",
+    ];
+    let scene = load_base_with("override-same", &set).unwrap();
+    let edited = BASE
+        .replace("duration_s = 0.001", "duration_s = 0.002")
+        .replace("youngs_modulus_pa = 1e8", "youngs_modulus_pa = 2e8")
+        .replace("position_m = [0, 0, 0.01]", "position_m = [0, 0, 0.02]");
+    let expected = parse(&edited).unwrap();
+    assert_eq!(format!("{:?}", scene.file), format!("{:?}", expected.file));
+    // The text that runs (and is recorded) is the scene with the overrides, and parses alike.
+    let again = parse(&scene.text).unwrap();
+    assert_eq!(format!("{:?}", again.file), format!("{:?}", expected.file));
+    assert!(scene.text.contains("duration_s = 0.002"), "{}", scene.text);
+    // Without overrides the text is the file's, comments and all.
+    assert_eq!(load_base_with("override-none", &[]).unwrap().text, BASE);
+
+    // A machine scene: the study of a force that README.md describes.
+    let path = scenes_dir().join("pilot-test1-breakage.toml");
+    let force = "machine.press.specific_force_n_per_mm2";
+    let scene = Scene::load_with(&path, &[format!("{force}=2.7856").parse().unwrap()]).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        "specific_force_n_per_mm2 = 2.5",
+        "specific_force_n_per_mm2 = 2.7856",
+    );
+    let expected = Scene::parse(&text, &path).unwrap();
+    assert_eq!(format!("{:?}", scene.file), format!("{:?}", expected.file));
+}
+
+#[test]
+fn an_override_may_add_a_section_the_file_leaves_out() {
+    let scene = load_base_with("override-add", &["breakage.material=ore"]).unwrap();
+    assert_eq!(scene.file.breakage.unwrap().material, "ore");
+    let scene = load_base_with("override-add-quoted", &["breakage.material=\"ore\""]).unwrap();
+    assert_eq!(scene.file.breakage.unwrap().material, "ore");
+}
+
+#[test]
+fn a_bad_override_errors_naming_its_key_and_the_file() {
+    // Unknown to the scene: refused by the scene's own check, naming the key.
+    let e = load_base_with("override-unknown", &["simulation.duration=1.0"]).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("base.toml: simulation"), "{msg}");
+    assert!(msg.contains("unknown field `duration`"), "{msg}");
+    assert!(
+        msg.contains("with --set applied") && !msg.contains("line"),
+        "{msg}"
+    );
+    // The wrong type, named by its path.
+    let e = load_base_with("override-type", &["simulation.duration_s=long"]).unwrap_err();
+    assert_eq!(e.key(), "simulation.duration_s", "{e}");
+    // A path that the file's values cannot hold.
+    let e = load_base_with("override-index", &["materials[3].name=x"]).unwrap_err();
+    assert_eq!(e.key(), "materials[3].name", "{e}");
+    assert!(
+        e.to_string().contains("past the end of an array of 1"),
+        "{e}"
+    );
+    let e = load_base_with("override-through", &["simulation.duration_s.x=1"]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("`simulation.duration_s` is not a table"),
+        "{e}"
+    );
+    let e = load_base_with("override-not-array", &["simulation[0].dt_s=1"]).unwrap_err();
+    assert!(e.to_string().contains("not an array"), "{e}");
+    // Not an override at all.
+    for (bad, why) in [
+        ("duration_s", "is not KEY=VALUE"),
+        ("a..b=1", "is not a key path"),
+        ("a[x].b=1", "is not a key path"),
+        ("a.b=[1,", "is not a TOML value"),
+    ] {
+        let e = bad.parse::<SceneOverride>().unwrap_err();
+        assert!(e.contains(why), "{bad}: {e}");
+    }
 }
