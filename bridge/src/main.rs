@@ -351,7 +351,8 @@ fn dispatch(cli: Cli) -> Result<()> {
 }
 
 /// Loads a scene with its overrides and builds it (a machine's periodic slice with `quick`),
-/// printing its warnings on stderr. Gives the scene's text as it runs beside it.
+/// printing its warnings on stderr. Returns the built scene and the TOML text it was parsed
+/// from (the file's, or the file's keys with the overrides set).
 fn load(path: &Path, overrides: &[SceneOverride], quick: bool) -> Result<(BuiltScene, String)> {
     let scene = Scene::load_with(path, overrides)?;
     let built = scene.build_with(Generation { quick })?;
@@ -397,10 +398,11 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     let mut metadata = RunMetadata::new();
     metadata
         .insert("scene_file", path.display().to_string())
-        .insert("scene", scene_text.clone());
+        .insert("scene", scene_text);
     if !flags.overrides.is_empty() {
+        // One per line: a value may hold spaces (`position_m=[0, 0, 0.02]`).
         let set: Vec<String> = flags.overrides.iter().map(|o| o.to_string()).collect();
-        metadata.insert("scene_overrides", set.join(" "));
+        metadata.insert("scene_overrides", set.join("\n"));
     }
     metadata
         .insert("hpgr_version", env!("CARGO_PKG_VERSION"))
@@ -412,7 +414,10 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     let file_name = path
         .file_name()
         .map_or("scene.toml".into(), |n| n.to_string_lossy().into_owned());
-    metadata.attach(file_name, "application/toml", scene_text.into_bytes());
+    // The file as given; with overrides, the `scene` entry is the scene as it ran.
+    let file_bytes =
+        std::fs::read(path).with_context(|| format!("reading `{}`", path.display()))?;
+    metadata.attach(file_name, "application/toml", file_bytes);
     let options = RunOptions {
         until_s: flags.until,
         progress: true,

@@ -168,6 +168,7 @@ fn a_run_records_its_overrides() {
             "--set",
             "simulation.duration_s=0.004",
         ])
+        .args(["--set", "simulation.gravity_m_per_s2=[0, 0, 0]"])
         .arg("--out")
         .arg(&out)
         .arg("--summary")
@@ -188,7 +189,17 @@ fn a_run_records_its_overrides() {
     );
     let info = hpgr_bridge::record::info(&out).unwrap();
     let entries = &info.metadata_record("run").unwrap().entries;
-    assert_eq!(entries["scene_overrides"], "simulation.duration_s=0.004");
+    assert_eq!(
+        entries["scene_overrides"],
+        "simulation.duration_s=0.004\nsimulation.gravity_m_per_s2=[0, 0, 0]"
+    );
+    let file = std::fs::read(scene).unwrap();
+    assert_eq!(info.attachments.len(), 1);
+    assert_eq!(
+        info.attachments[0].size_bytes as usize,
+        file.len(),
+        "the file as given"
+    );
     assert!(
         entries["scene"].contains("duration_s = 0.004"),
         "{}",

@@ -158,7 +158,7 @@ pub struct BreakageSummary {
 /// The machine-readable result of a run (`hpgr run --summary`).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct RunSummary {
-    /// The scene file.
+    /// The scene file, followed by the `--set KEY=VALUE` overrides it ran with, if any.
     pub scene: String,
     /// DEM steps taken by this run.
     pub steps: u64,

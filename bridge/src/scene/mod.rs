@@ -74,8 +74,9 @@ pub struct Scene {
     pub path: PathBuf,
     /// Its contents.
     pub file: SceneFile,
-    /// Its TOML as it runs: the file's text or, with overrides, the file's keys with them set
-    /// (comments dropped). A run records this text.
+    /// Its TOML as given: the file's text or, with `--set` overrides, the file's keys in their
+    /// order with the overrides set (comments dropped). A machine scene keeps it through its
+    /// expansion. A run records this text.
     pub text: String,
 }
 
@@ -106,7 +107,7 @@ impl Scene {
         })?;
         let effective = toml::to_string(&table).map_err(|e| SceneError::Invalid {
             file: name.clone(),
-            key: String::new(),
+            key: "--set".into(),
             message: format!("the scene with its --set overrides cannot be written: {e}"),
         })?;
         Self::parse(&effective, path).map_err(|e| match e {

@@ -37,8 +37,8 @@ impl FromStr for SceneOverride {
         let key = key.trim();
         path_steps(key)?;
         let value = value.trim();
-        let value = match toml::from_str::<Table>(&format!("v = {value}")) {
-            Ok(mut t) => t.remove("v").expect("the table has the key just parsed"),
+        let value = match value.parse::<Value>() {
+            Ok(v) => v,
             Err(_) if is_bare_word(value) => Value::String(value.to_string()),
             Err(e) => {
                 return Err(format!(
@@ -110,6 +110,7 @@ pub fn apply(table: &mut Table, overrides: &[SceneOverride]) -> Result<(), (Stri
     Ok(())
 }
 
+/// Sets one override in `root`; fails with why the path cannot hold it.
 fn set(root: &mut Table, o: &SceneOverride) -> Result<(), String> {
     let steps = path_steps(&o.key)?;
     let (last, parents) = steps.split_last().expect("a key path has a step");
@@ -117,12 +118,22 @@ fn set(root: &mut Table, o: &SceneOverride) -> Result<(), String> {
     let mut walked = String::new();
     for step in parents {
         walked = join(&walked, step);
+        if step.index.is_some() && !table.contains_key(step.name) {
+            return Err(format!("there is no array `{}`", step.name));
+        }
         let entry = table
             .entry(step.name)
             .or_insert_with(|| Value::Table(Table::new()));
+        let is_array = entry.is_array();
         table = element(entry, step.index, &walked)?
             .as_table_mut()
-            .ok_or_else(|| format!("`{walked}` is not a table"))?;
+            .ok_or_else(|| {
+                if is_array {
+                    format!("`{walked}` is an array: name an element, `{walked}[0]`")
+                } else {
+                    format!("`{walked}` is not a table")
+                }
+            })?;
     }
     match last.index {
         None => {

@@ -454,19 +454,23 @@ fn an_override_sets_a_key_as_the_file_would() {
         "simulation.duration_s = 0.002",
         "materials[0].youngs_modulus_pa=2e8",
         "particles[0].position_m=[0, 0, 0.02]",
-        "walls[0].material=ore",
+        "walls[0].name=ground",
     ];
     let scene = load_base_with("override-same", &set).unwrap();
     let edited = BASE
         .replace("duration_s = 0.001", "duration_s = 0.002")
         .replace("youngs_modulus_pa = 1e8", "youngs_modulus_pa = 2e8")
-        .replace("position_m = [0, 0, 0.01]", "position_m = [0, 0, 0.02]");
+        .replace("position_m = [0, 0, 0.01]", "position_m = [0, 0, 0.02]")
+        .replace("name = \"floor\"", "name = \"ground\"");
     let expected = parse(&edited).unwrap();
     assert_eq!(format!("{:?}", scene.file), format!("{:?}", expected.file));
     // The text that runs (and is recorded) is the scene with the overrides, and parses alike.
     let again = parse(&scene.text).unwrap();
     assert_eq!(format!("{:?}", again.file), format!("{:?}", expected.file));
     assert!(scene.text.contains("duration_s = 0.002"), "{}", scene.text);
+    // In the file's order: the sections as the file has them, not sorted.
+    let at = |key: &str| scene.text.find(key).unwrap();
+    assert!(at("[simulation]") < at("[[materials]]") && at("[[walls]]") < at("[[particles]]"));
     // Without overrides the text is the file's, comments and all.
     assert_eq!(load_base_with("override-none", &[]).unwrap().text, BASE);
 
@@ -519,12 +523,23 @@ fn a_bad_override_errors_naming_its_key_and_the_file() {
     );
     let e = load_base_with("override-not-array", &["simulation[0].dt_s=1"]).unwrap_err();
     assert!(e.to_string().contains("not an array"), "{e}");
+    let e = load_base_with("override-no-array", &["factories[0].name=x"]).unwrap_err();
+    assert!(
+        e.to_string().contains("there is no array `factories`"),
+        "{e}"
+    );
+    let e = load_base_with("override-array", &["materials.name=x"]).unwrap_err();
+    assert!(
+        e.to_string().contains("name an element, `materials[0]`"),
+        "{e}"
+    );
     // Not an override at all.
     for (bad, why) in [
         ("duration_s", "is not KEY=VALUE"),
         ("a..b=1", "is not a key path"),
         ("a[x].b=1", "is not a key path"),
         ("a.b=[1,", "is not a TOML value"),
+        ("a.b=1\nc = 2", "is not a TOML value"),
     ] {
         let e = bad.parse::<SceneOverride>().unwrap_err();
         assert!(e.contains(why), "{bad}: {e}");
