@@ -9,6 +9,7 @@ use hpgr_bridge::bench::{breakage_cost, coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
 use hpgr_bridge::record::RunMetadata;
+use hpgr_bridge::run::interrupt::{requested_stop, stop_runs_on_signals, StopSignal};
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
 use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene, SceneOverride};
 use hpgr_dem::WallShape;
@@ -230,10 +231,19 @@ fn main() -> ExitCode {
         Err(e) => {
             // The whole chain on one line, without a backtrace even when RUST_BACKTRACE is set.
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            match e.downcast_ref::<StoppedBySignal>() {
+                // As if the signal had ended the process, so scripts and batch systems see it.
+                Some(stopped) => ExitCode::from(stopped.0.exit_code()),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }
+
+/// A run that a signal stopped, its recording and summary written (the message is the run's).
+#[derive(Debug, thiserror::Error)]
+#[error("{1}")]
+struct StoppedBySignal(StopSignal, String);
 
 /// Lets a closed stdout (`hpgr record info … | head`) end the process quietly, as it ends any
 /// Unix tool. Rust ignores SIGPIPE, so `println!` would panic instead. Every file a command
@@ -431,6 +441,8 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     for o in &flags.overrides {
         name += &format!(" --set {o}");
     }
+    // From here on, Ctrl-C or SIGTERM ends the run as a failure does, nothing lost.
+    stop_runs_on_signals();
     let summary = pool.install(|| run(&mut scene, &name, &options));
     if let Some(out) = &flags.final_particles {
         write_final_particles(&scene, out)
@@ -447,7 +459,17 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         println!("{}", m.table_markdown());
     }
     if let Some(e) = &summary.error {
-        bail!("{name}: run failed after {} steps: {e}", summary.steps);
+        match requested_stop() {
+            Some(signal) => {
+                let message = format!(
+                    "{name}: {e}, after {} steps; the recording and the summary hold the run \
+                     up to there",
+                    summary.steps
+                );
+                return Err(StoppedBySignal(signal, message).into());
+            }
+            None => bail!("{name}: run failed after {} steps: {e}", summary.steps),
+        }
     }
     eprintln!(
         "{name}: {} steps to t = {:.6} s in {:.1} s, {} → {} particles",

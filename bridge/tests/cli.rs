@@ -219,3 +219,71 @@ fn a_run_records_its_overrides() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Ctrl-C in a coupled machine run: the run stops at the next coupling step, as a failed run
+/// does, with its recording finished and its summary written, and exits as SIGINT would (130).
+#[test]
+fn a_run_stopped_by_sigint_keeps_what_it_did() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-sigint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("stopped.mcap");
+    let summary = dir.join("stopped.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .args(["run", scene, "--quick", "--threads", "1"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--summary")
+        .arg(&summary)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The recording is created once the run has begun (and the handler is in place).
+    let begun = std::time::Instant::now();
+    while !out.exists() {
+        assert!(
+            begun.elapsed().as_secs() < 120,
+            "the run did not begin in 2 min"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // SAFETY: a plain kill(2) of the child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{status:?}: {stderr}");
+    assert!(stderr.contains("stopped by SIGINT at t = "), "{stderr}");
+
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let t = run["simulated_time_s"].as_f64().unwrap();
+    assert!(
+        t > 0.0 && t < 0.8,
+        "stopped at {t} s, the slice runs to 0.8 s"
+    );
+    assert!(
+        run["error"]
+            .as_str()
+            .unwrap()
+            .starts_with("stopped by SIGINT"),
+        "{}",
+        run["error"]
+    );
+    assert!(run["machine"].is_object(), "the machine's summary is kept");
+    let info = hpgr_bridge::record::info(&out).unwrap();
+    assert!(info.finished, "the recording is finished");
+    let end_s = info.end_time_ns.unwrap() as f64 * 1e-9;
+    assert!(
+        (end_s - t).abs() < 1e-6,
+        "recorded to {end_s} s, stopped at {t} s"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -2,9 +2,11 @@
 //! `simulation.progress_interval_steps` steps with every body on its prescribed velocities; a scene
 //! with a `[floating_roll]` is a coupled run, stepped by the co-simulation master
 //! ([`crate::cosim`]) with the MBD unit of `[mbd]` (or `--mbd`). Either may be recorded to MCAP
-//! ([`recording`]). The run ends in a [`RunSummary`], also when it fails part way: the error is in
-//! the summary and the recording is finished up to the failure.
+//! ([`recording`]). The run ends in a [`RunSummary`], also when it fails part way or is stopped by
+//! a signal ([`interrupt`]): the error is in the summary and the recording is finished up to
+//! there.
 
+pub mod interrupt;
 pub mod recording;
 pub mod scene_view;
 
@@ -25,6 +27,7 @@ use crate::record::{LogLevel, RecordError, RunMetadata};
 use crate::report::MACHINE_LAYOUT_JSON_KEY;
 use crate::scene::particle_csv::final_particles_csv;
 use crate::scene::{BuiltScene, MbdChoice};
+use interrupt::{requested_stop, StopSignal};
 use recording::RunRecording;
 
 /// How to run a scene.
@@ -65,6 +68,23 @@ pub enum RunError {
     /// The MBD unit's variables could not be read for the recording.
     #[error("reading the MBD unit's variables: {0}")]
     MbdRead(MbdError),
+    /// A signal asked the run to stop ([`interrupt`]).
+    #[error("stopped by {} at t = {time_s:.6} s", signal.name())]
+    Stopped {
+        /// The signal.
+        signal: StopSignal,
+        /// Simulated time when the run stopped, s.
+        time_s: f64,
+    },
+}
+
+/// Fails with [`RunError::Stopped`] if a signal asked the run to stop; `time_s` is the
+/// simulated time now, s.
+fn check_stop_request(time_s: f64) -> Result<(), RunError> {
+    match requested_stop() {
+        Some(signal) => Err(RunError::Stopped { signal, time_s }),
+        None => Ok(()),
+    }
 }
 
 /// What one factory inserted.
@@ -451,6 +471,7 @@ fn run_dem(
                 r.record(dem, &report.wrench, None)?;
             }
             show_progress(bar, dem, end_s, steps_start, "");
+            check_stop_request(dem.time_s())?;
         }
     })();
     close_recording(recording, scene.dem.time_s(), result.err())
@@ -610,6 +631,7 @@ fn run_coupled(
                     steps_start,
                     &format!(", gap {:.3} mm", 1e3 * (roll.x_m + sim.press().gap_at_x0_m)),
                 );
+                check_stop_request(sim.bed().dem().time_s())?;
             }
             Ok(())
         })();
