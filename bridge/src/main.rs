@@ -129,6 +129,14 @@ enum Command {
         /// The feed's Blaine area, cm²/g: prints the product's, scaled by their surfaces.
         #[arg(long, value_name = "CM2_PER_G")]
         feed_blaine: Option<f64>,
+        /// A measured total power, kW, shared by the run's force profile instead of the run's
+        /// power (to calibrate s1E on a measured test).
+        #[arg(long, value_name = "KW")]
+        power_kw: Option<f64>,
+        /// A measured total throughput, t/h, shared by the run's flow profile instead of the
+        /// run's throughput.
+        #[arg(long, value_name = "T_PER_H")]
+        throughput_t_per_h: Option<f64>,
         /// Also run the Modified Torres & Casali model with the inputs of this TOML file
         /// (data/torres-casali-pilot.toml) on the run's machine.
         #[arg(long, value_name = "FILE.toml")]
@@ -311,11 +319,23 @@ fn dispatch(cli: Cli) -> Result<()> {
             s1e,
             fit_passing,
             feed_blaine,
+            power_kw,
+            throughput_t_per_h,
             mtc,
             mtc_gap_mm,
             mtc_calibrate,
         } => {
-            pbm_command(&summary, &feed, s1e, fit_passing, feed_blaine)?;
+            pbm_command(
+                &summary,
+                &feed,
+                PbmFlags {
+                    s1e,
+                    fit_passing,
+                    feed_blaine,
+                    power_kw,
+                    throughput_t_per_h,
+                },
+            )?;
             match mtc {
                 Some(inputs) => torres_casali_command(
                     &summary,
@@ -690,27 +710,38 @@ fn compose_command(
     print_machine_summary(&machine, &json, out, "the composed summary")
 }
 
-fn pbm_command(
-    summary: &Path,
-    feed: &Path,
+/// The options of `hpgr pbm` beyond its files (see [`Command::Pbm`]).
+struct PbmFlags {
     s1e: Option<f64>,
     fit_passing: Option<f64>,
     feed_blaine: Option<f64>,
-) -> Result<()> {
+    power_kw: Option<f64>,
+    throughput_t_per_h: Option<f64>,
+}
+
+fn pbm_command(summary: &Path, feed: &Path, flags: PbmFlags) -> Result<()> {
     use hpgr_bridge::pbm;
-    let machine = pbm::read_machine_summary(summary)?;
+    let run = pbm::read_machine_summary(summary)?;
+    let (run_kw, run_t_per_h) = (1e-3 * run.power_w, 3.6 * run.throughput_total_kg_per_s);
+    let machine = pbm::with_measured_totals(run, flags.power_kw, flags.throughput_t_per_h)?;
+    if flags.power_kw.is_some() || flags.throughput_t_per_h.is_some() {
+        println!(
+            "the run's {run_kw:.1} kW over {run_t_per_h:.2} t/h replaced by the measured totals \
+             given; the run's profiles share them\n"
+        );
+    }
     let feed = pbm::FeedCurve::read(feed)?;
     let mut settings = pbm::PbmSettings::default();
-    if let Some(s) = s1e {
+    if let Some(s) = flags.s1e {
         settings.selection.s1_t_per_kwh = s;
     }
-    if let Some(target) = fit_passing {
+    if let Some(target) = flags.fit_passing {
         let s1 = pbm::fit_s1e(&machine, &feed, &settings, target)?;
         println!("fitted s1E = {s1:.4} t/kWh (product {target} % passing 45 µm)\n");
         settings.selection.s1_t_per_kwh = s1;
     }
     let prediction = pbm::predict(&machine, &feed, &settings)?;
-    if let Some(blaine) = feed_blaine {
+    if let Some(blaine) = flags.feed_blaine {
         if !(blaine.is_finite() && blaine > 0.0) {
             bail!("--feed-blaine must be > 0, got {blaine}");
         }

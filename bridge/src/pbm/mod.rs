@@ -26,7 +26,8 @@ pub use feed::FeedCurve;
 pub use hybrid::{hybrid_product, HybridProduct, SectionInputs};
 pub use predict::{
     fit_s1e, predict, predict_torres_casali, read_machine_summary, read_torres_casali_inputs,
-    torres_casali_operating_point, PbmSettings, Prediction, TorresCasaliInputs,
+    torres_casali_operating_point, with_measured_totals, PbmSettings, Prediction,
+    TorresCasaliInputs,
 };
 pub use reid::ReidSolution;
 pub use selection::HerbstFuerstenau;

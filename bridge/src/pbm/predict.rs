@@ -59,6 +59,32 @@ pub fn read_machine_summary(path: &Path) -> Result<MachineSummary, PbmError> {
     serde_json::from_value(machine.clone()).or_else(|e| pbm_err(&name, e.to_string()))
 }
 
+/// The run `summary` with its total power and throughput replaced by measured ones (each when
+/// given), kW and t/h: the sections then share the measurement by the run's force and flow
+/// profiles. This is how a measured test calibrates s1E (`hpgr pbm --power-kw …
+/// --throughput-t-per-h …`): the fit then sees the test's own specific energy, not the run's.
+pub fn with_measured_totals(
+    mut summary: MachineSummary,
+    power_kw: Option<f64>,
+    throughput_t_per_h: Option<f64>,
+) -> Result<MachineSummary, PbmError> {
+    for (name, value) in [
+        ("--power-kw", power_kw),
+        ("--throughput-t-per-h", throughput_t_per_h),
+    ] {
+        if let Some(v) = value.filter(|v| !(v.is_finite() && *v > 0.0)) {
+            return pbm_err(name, format!("must be > 0, got {v}"));
+        }
+    }
+    if let Some(p) = power_kw {
+        summary.power_w = 1e3 * p;
+    }
+    if let Some(q) = throughput_t_per_h {
+        summary.throughput_total_kg_per_s = q / 3.6;
+    }
+    Ok(summary)
+}
+
 /// The hybrid model's product for the run `summary` with `feed` and `settings`.
 pub fn predict(
     summary: &MachineSummary,
@@ -302,5 +328,45 @@ mod tests {
         assert!((s1 / 0.247 - 1.0).abs() < 1e-9, "s1E {s1}");
         // Coarser than the feed is out of reach (breakage only makes it finer).
         assert!(fit_s1e(&summary, &feed, &PbmSettings::default(), 10.0).is_err());
+    }
+
+    #[test]
+    fn measured_totals_are_shared_by_the_runs_profiles() {
+        let run = MachineSummary {
+            power_w: 38.7e3,
+            throughput_total_kg_per_s: 19.5 / 3.6,
+            profile_bin_centres_m: vec![-0.1, 0.0, 0.1],
+            force_profile_n: vec![1.0, 3.0, 1.0],
+            flow_profile_kg_per_s: vec![2.0, 1.0, 2.0],
+            ..MachineSummary::default()
+        };
+        let feed = FeedCurve::parse("0.3,100\n0.103,80\n0.045,28\n0.01,2\n", "feed").unwrap();
+        let settings = PbmSettings::default();
+        let energies = |s: &MachineSummary| {
+            predict(s, &feed, &settings)
+                .unwrap()
+                .product
+                .section_energy_kwh_per_t
+        };
+        let measured = with_measured_totals(run.clone(), Some(47.2), Some(19.9)).unwrap();
+        assert_eq!(measured.power_w, 47.2e3);
+        assert_eq!(measured.throughput_total_kg_per_s, 19.9 / 3.6);
+        // Every section's energy scales by the ratio of the specific energies; the shares stay.
+        let scale = (47.2 / 19.9) / (38.7 / 19.5);
+        for (e_run, e_measured) in energies(&run).iter().zip(energies(&measured)) {
+            assert!((e_measured / (e_run * scale) - 1.0).abs() < 1e-12);
+        }
+        // The run's own totals change nothing; one total alone replaces only itself.
+        let same = with_measured_totals(run.clone(), Some(38.7), Some(19.5)).unwrap();
+        assert_eq!(energies(&same), energies(&run));
+        let power_only = with_measured_totals(run.clone(), Some(47.2), None).unwrap();
+        assert_eq!(
+            power_only.throughput_total_kg_per_s,
+            run.throughput_total_kg_per_s
+        );
+        for bad in [0.0, -1.0, f64::NAN] {
+            let e = with_measured_totals(run.clone(), None, Some(bad)).unwrap_err();
+            assert!(e.to_string().contains("--throughput-t-per-h"), "{e}");
+        }
     }
 }
