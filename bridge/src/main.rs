@@ -9,7 +9,7 @@ use hpgr_bridge::bench::{breakage_cost, coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
 use hpgr_bridge::record::RunMetadata;
-use hpgr_bridge::run::interrupt::{requested_stop, stop_runs_on_signals, StopSignal};
+use hpgr_bridge::run::interrupt::{end_by_stop_signal, stop_runs_on_signals};
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
 use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene, SceneOverride};
 use hpgr_dem::WallShape;
@@ -130,11 +130,11 @@ enum Command {
         #[arg(long, value_name = "CM2_PER_G")]
         feed_blaine: Option<f64>,
         /// A measured total power, kW, shared by the run's force profile instead of the run's
-        /// power (to calibrate s1E on a measured test).
+        /// power (to calibrate s1E on a measured test; the hybrid model only, not `--mtc`).
         #[arg(long, value_name = "KW")]
         power_kw: Option<f64>,
         /// A measured total throughput, t/h, shared by the run's flow profile instead of the
-        /// run's throughput.
+        /// run's throughput (the hybrid model only).
         #[arg(long, value_name = "T_PER_H")]
         throughput_t_per_h: Option<f64>,
         /// Also run the Modified Torres & Casali model with the inputs of this TOML file
@@ -234,24 +234,19 @@ enum Bench {
 fn main() -> ExitCode {
     restore_default_sigpipe();
     let cli = Cli::parse();
-    match dispatch(cli) {
+    let code = match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // The whole chain on one line, without a backtrace even when RUST_BACKTRACE is set.
             eprintln!("error: {e:#}");
-            match e.downcast_ref::<StoppedBySignal>() {
-                // As if the signal had ended the process, so scripts and batch systems see it.
-                Some(stopped) => ExitCode::from(stopped.0.exit_code()),
-                None => ExitCode::FAILURE,
-            }
+            ExitCode::FAILURE
         }
-    }
+    };
+    // A run that Ctrl-C or SIGTERM stopped, its files written, now ends by that signal, so that
+    // the shell or batch system that sent it sees it (and a script stops).
+    end_by_stop_signal();
+    code
 }
-
-/// A run that a signal stopped, its recording and summary written (the message is the run's).
-#[derive(Debug, thiserror::Error)]
-#[error("{1}")]
-struct StoppedBySignal(StopSignal, String);
 
 /// Lets a closed stdout (`hpgr record info … | head`) end the process quietly, as it ends any
 /// Unix tool. Rust ignores SIGPIPE, so `println!` would panic instead. Every file a command
@@ -479,15 +474,8 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         println!("{}", m.table_markdown());
     }
     if let Some(e) = &summary.error {
-        match requested_stop() {
-            Some(signal) => {
-                let message = format!(
-                    "{name}: {e}, after {} steps; the recording and the summary hold the run \
-                     up to there",
-                    summary.steps
-                );
-                return Err(StoppedBySignal(signal, message).into());
-            }
+        match summary.stopped_by {
+            Some(_) => bail!("{name}: {e}, after {} steps", summary.steps),
             None => bail!("{name}: run failed after {} steps: {e}", summary.steps),
         }
     }
@@ -710,7 +698,7 @@ fn compose_command(
     print_machine_summary(&machine, &json, out, "the composed summary")
 }
 
-/// The options of `hpgr pbm` beyond its files (see [`Command::Pbm`]).
+/// The hybrid model's options of `hpgr pbm` (see [`Command::Pbm`]).
 struct PbmFlags {
     s1e: Option<f64>,
     fit_passing: Option<f64>,
@@ -724,10 +712,15 @@ fn pbm_command(summary: &Path, feed: &Path, flags: PbmFlags) -> Result<()> {
     let run = pbm::read_machine_summary(summary)?;
     let (run_kw, run_t_per_h) = (1e-3 * run.power_w, 3.6 * run.throughput_total_kg_per_s);
     let machine = pbm::with_measured_totals(run, flags.power_kw, flags.throughput_t_per_h)?;
-    if flags.power_kw.is_some() || flags.throughput_t_per_h.is_some() {
+    if let Some(p) = flags.power_kw {
         println!(
-            "the run's {run_kw:.1} kW over {run_t_per_h:.2} t/h replaced by the measured totals \
-             given; the run's profiles share them\n"
+            "power: {p} kW measured, for the run's {run_kw:.1} kW (its force profile shares it)"
+        );
+    }
+    if let Some(q) = flags.throughput_t_per_h {
+        println!(
+            "throughput: {q} t/h measured, for the run's {run_t_per_h:.2} t/h (its flow profile \
+             shares it)"
         );
     }
     let feed = pbm::FeedCurve::read(feed)?;

@@ -220,28 +220,52 @@ fn a_run_records_its_overrides() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Ctrl-C in a coupled machine run: the run stops at the next coupling step, as a failed run
-/// does, with its recording finished and its summary written, and exits as SIGINT would (130).
-#[test]
-fn a_run_stopped_by_sigint_keeps_what_it_did() {
-    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
-    let dir = std::env::temp_dir().join(format!("hpgr-cli-sigint-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// A child process killed when dropped, so that a failed assertion does not leave a run going.
+struct KillOnDrop(std::process::Child);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts `hpgr run ARGS --out DIR/stopped.mcap --summary DIR/stopped.json`, sends it `signal`
+/// 2 s after its recording appears (the run has begun, its handler in place), and returns how
+/// it ended, its stderr and the summary.
+fn run_and_stop(
+    dir: &std::path::Path,
+    args: &[&str],
+    signal: i32,
+) -> (std::process::ExitStatus, String, serde_json::Value) {
+    std::fs::create_dir_all(dir).unwrap();
     let out = dir.join("stopped.mcap");
     let summary = dir.join("stopped.json");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hpgr"))
-        .args(["run", scene, "--quick", "--threads", "1"])
-        .arg("--out")
-        .arg(&out)
-        .arg("--summary")
-        .arg(&summary)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // The recording is created once the run has begun (and the handler is in place).
+    let mut child = KillOnDrop(
+        Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .arg("--summary")
+            .arg(&summary)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let begun = std::time::Instant::now();
     while !out.exists() {
+        if let Some(status) = child.0.try_wait().unwrap() {
+            let mut stderr = String::new();
+            child
+                .0
+                .stderr
+                .take()
+                .unwrap()
+                .read_to_string(&mut stderr)
+                .unwrap();
+            panic!("the run ended before it began recording: {status:?}: {stderr}");
+        }
         assert!(
             begun.elapsed().as_secs() < 120,
             "the run did not begin in 2 min"
@@ -250,20 +274,30 @@ fn a_run_stopped_by_sigint_keeps_what_it_did() {
     }
     std::thread::sleep(std::time::Duration::from_secs(2));
     // SAFETY: a plain kill(2) of the child's pid.
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    assert_eq!(unsafe { libc::kill(child.0.id() as i32, signal) }, 0);
     let mut stderr = String::new();
     child
+        .0
         .stderr
         .take()
         .unwrap()
         .read_to_string(&mut stderr)
         .unwrap();
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(130), "{status:?}: {stderr}");
-    assert!(stderr.contains("stopped by SIGINT at t = "), "{stderr}");
+    let status = child.0.wait().unwrap();
+    let run = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    (status, stderr, run)
+}
 
-    let run: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+/// Ctrl-C in a coupled machine run: the run stops at the next coupling step, as a failed run
+/// does, with its recording finished and its summary written, and then ends by SIGINT.
+#[test]
+fn a_run_stopped_by_sigint_keeps_what_it_did() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-sigint-{}", std::process::id()));
+    let args = ["run", scene, "--quick", "--threads", "1"];
+    let (status, stderr, run) = run_and_stop(&dir, &args, libc::SIGINT);
+    assert_eq!(status.signal(), Some(libc::SIGINT), "{status:?}: {stderr}");
+    assert!(stderr.contains("stopped by SIGINT at t = "), "{stderr}");
     let t = run["simulated_time_s"].as_f64().unwrap();
     assert!(
         t > 0.0 && t < 0.8,
@@ -277,13 +311,37 @@ fn a_run_stopped_by_sigint_keeps_what_it_did() {
         "{}",
         run["error"]
     );
+    assert_eq!(run["stopped_by"], "SIGINT");
     assert!(run["machine"].is_object(), "the machine's summary is kept");
-    let info = hpgr_bridge::record::info(&out).unwrap();
+    let info = hpgr_bridge::record::info(&dir.join("stopped.mcap")).unwrap();
     assert!(info.finished, "the recording is finished");
     let end_s = info.end_time_ns.unwrap() as f64 * 1e-9;
     assert!(
         (end_s - t).abs() < 1e-6,
         "recorded to {end_s} s, stopped at {t} s"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// SIGTERM in a pure-DEM run (the other stepping loop): the same, ending by SIGTERM.
+#[test]
+fn a_pure_dem_run_stopped_by_sigterm_keeps_what_it_did() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-sigterm-{}", std::process::id()));
+    let args = [
+        "run",
+        scene,
+        "--threads",
+        "1",
+        "--set",
+        "simulation.duration_s=1e4",
+    ];
+    let (status, stderr, run) = run_and_stop(&dir, &args, libc::SIGTERM);
+    assert_eq!(status.signal(), Some(libc::SIGTERM), "{status:?}: {stderr}");
+    assert_eq!(run["stopped_by"], "SIGTERM");
+    let t = run["simulated_time_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 1e4, "stopped at {t} s");
+    let info = hpgr_bridge::record::info(&dir.join("stopped.mcap")).unwrap();
+    assert!(info.finished, "the recording is finished");
     std::fs::remove_dir_all(&dir).unwrap();
 }

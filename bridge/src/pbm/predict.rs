@@ -41,7 +41,7 @@ pub struct Prediction {
     pub section_centres_m: Vec<f64>,
     /// The sections' energies and products, and the total product.
     pub product: HybridProduct,
-    /// Power and throughput the sections share, kW and t/h.
+    /// Total power the sections share, kW.
     pub power_kw: f64,
     /// Total throughput, t/h.
     pub throughput_t_per_h: f64,
@@ -63,25 +63,42 @@ pub fn read_machine_summary(path: &Path) -> Result<MachineSummary, PbmError> {
 /// given), kW and t/h: the sections then share the measurement by the run's force and flow
 /// profiles. This is how a measured test calibrates s1E (`hpgr pbm --power-kw …
 /// --throughput-t-per-h …`): the fit then sees the test's own specific energy, not the run's.
+/// The parts of each total (per roll; between the rolls and bypass; the flow per bin) are
+/// scaled with it (where the run's total is not zero), and the specific figures made again.
 pub fn with_measured_totals(
     mut summary: MachineSummary,
     power_kw: Option<f64>,
     throughput_t_per_h: Option<f64>,
 ) -> Result<MachineSummary, PbmError> {
-    for (name, value) in [
-        ("--power-kw", power_kw),
-        ("--throughput-t-per-h", throughput_t_per_h),
+    for (quantity, value) in [
+        ("measured power (kW)", power_kw),
+        ("measured throughput (t/h)", throughput_t_per_h),
     ] {
         if let Some(v) = value.filter(|v| !(v.is_finite() && *v > 0.0)) {
-            return pbm_err(name, format!("must be > 0, got {v}"));
+            return pbm_err(quantity, format!("must be > 0, got {v}"));
         }
     }
     if let Some(p) = power_kw {
+        if summary.power_w != 0.0 {
+            let scale = 1e3 * p / summary.power_w;
+            summary.power_fixed_w *= scale;
+            summary.power_floating_w *= scale;
+        }
         summary.power_w = 1e3 * p;
     }
     if let Some(q) = throughput_t_per_h {
+        if summary.throughput_total_kg_per_s != 0.0 {
+            let scale = q / 3.6 / summary.throughput_total_kg_per_s;
+            summary.throughput_rolls_kg_per_s *= scale;
+            summary.throughput_bypass_kg_per_s *= scale;
+            summary
+                .flow_profile_kg_per_s
+                .iter_mut()
+                .for_each(|f| *f *= scale);
+        }
         summary.throughput_total_kg_per_s = q / 3.6;
     }
+    summary.set_specific_figures();
     Ok(summary)
 }
 
@@ -333,7 +350,14 @@ mod tests {
     #[test]
     fn measured_totals_are_shared_by_the_runs_profiles() {
         let run = MachineSummary {
+            roll_diameter_m: 1.0,
+            roll_length_m: 0.32,
+            speed_m_per_s: 0.35,
+            power_fixed_w: 18.7e3,
+            power_floating_w: 20.0e3,
             power_w: 38.7e3,
+            throughput_rolls_kg_per_s: 9.5 / 3.6,
+            throughput_bypass_kg_per_s: 10.0 / 3.6,
             throughput_total_kg_per_s: 19.5 / 3.6,
             profile_bin_centres_m: vec![-0.1, 0.0, 0.1],
             force_profile_n: vec![1.0, 3.0, 1.0],
@@ -349,24 +373,41 @@ mod tests {
                 .section_energy_kwh_per_t
         };
         let measured = with_measured_totals(run.clone(), Some(47.2), Some(19.9)).unwrap();
-        assert_eq!(measured.power_w, 47.2e3);
-        assert_eq!(measured.throughput_total_kg_per_s, 19.9 / 3.6);
+        assert!((measured.power_w / 47.2e3 - 1.0).abs() < 1e-15);
+        assert!((measured.throughput_total_kg_per_s / (19.9 / 3.6) - 1.0).abs() < 1e-15);
+        // The parts follow their totals; the specific energy is the measured one.
+        let parts_w = measured.power_fixed_w + measured.power_floating_w;
+        assert!((parts_w / measured.power_w - 1.0).abs() < 1e-12);
+        let parts_kg_per_s =
+            measured.throughput_rolls_kg_per_s + measured.throughput_bypass_kg_per_s;
+        assert!((parts_kg_per_s / measured.throughput_total_kg_per_s - 1.0).abs() < 1e-12);
+        let e_j_per_kg = 47.2e3 / (19.9 / 3.6);
+        assert!((measured.specific_energy_j_per_kg / e_j_per_kg - 1.0).abs() < 1e-12);
         // Every section's energy scales by the ratio of the specific energies; the shares stay.
         let scale = (47.2 / 19.9) / (38.7 / 19.5);
         for (e_run, e_measured) in energies(&run).iter().zip(energies(&measured)) {
             assert!((e_measured / (e_run * scale) - 1.0).abs() < 1e-12);
         }
-        // The run's own totals change nothing; one total alone replaces only itself.
-        let same = with_measured_totals(run.clone(), Some(38.7), Some(19.5)).unwrap();
-        assert_eq!(energies(&same), energies(&run));
+        // One total alone replaces only itself.
         let power_only = with_measured_totals(run.clone(), Some(47.2), None).unwrap();
+        assert!((power_only.power_w / 47.2e3 - 1.0).abs() < 1e-15);
         assert_eq!(
             power_only.throughput_total_kg_per_s,
             run.throughput_total_kg_per_s
         );
+        let flow_only = with_measured_totals(run.clone(), None, Some(19.9)).unwrap();
+        assert_eq!(flow_only.power_w, run.power_w);
+        // The calibration: s1E fitted at the measured totals is the fit at the run's own,
+        // scaled by the ratio of the specific energies (the product depends on s1E·E only).
+        let target = 52.3;
+        let at_run = fit_s1e(&run, &feed, &settings, target).unwrap();
+        let at_measured = fit_s1e(&measured, &feed, &settings, target).unwrap();
+        assert!((at_measured * scale / at_run - 1.0).abs() < 1e-6);
         for bad in [0.0, -1.0, f64::NAN] {
+            let e = with_measured_totals(run.clone(), Some(bad), None).unwrap_err();
+            assert!(e.to_string().contains("measured power (kW)"), "{e}");
             let e = with_measured_totals(run.clone(), None, Some(bad)).unwrap_err();
-            assert!(e.to_string().contains("--throughput-t-per-h"), "{e}");
+            assert!(e.to_string().contains("measured throughput (t/h)"), "{e}");
         }
     }
 }

@@ -213,6 +213,8 @@ pub struct RunSummary {
     pub recording: Option<String>,
     /// Why the run stopped early (`null` when it completed).
     pub error: Option<String>,
+    /// The signal that stopped the run early (`"SIGINT"`, `"SIGTERM"`; `null` if none did).
+    pub stopped_by: Option<StopSignal>,
 }
 
 impl RunSummary {
@@ -269,8 +271,10 @@ fn progress_bar(show: bool, total_steps: u64) -> ProgressBar {
 }
 
 /// Runs `scene` from its current time to `until_s` (or its duration) in the current rayon pool;
-/// `scene_name` labels the summary; the scene is left in its final state. A failure part way ends the run early with the message in [`RunSummary::error`]; the solver keeps
-/// the state it failed in and the recording is finished with the error in `/log`.
+/// `scene_name` labels the summary; the scene is left in its final state. A failure part way,
+/// or a stop signal ([`interrupt`]), ends the run early with the message in
+/// [`RunSummary::error`]; the solver keeps the state it stopped in and the recording is
+/// finished with the reason in `/log`.
 pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> RunSummary {
     let dt = scene.dem.config().dt_s;
     let end_s = options.until_s.unwrap_or(scene.duration_s);
@@ -386,6 +390,10 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
             dt_end_s: dem.dt_s(),
         }),
         recording: recorded,
+        stopped_by: match &error {
+            Some(RunError::Stopped { signal, .. }) => Some(*signal),
+            _ => None,
+        },
         error: error.map(|e| e.to_string()),
     }
 }
@@ -401,8 +409,12 @@ fn close_recording(
         return (None, error);
     };
     if let Some(e) = &error {
+        let what = match e {
+            RunError::Stopped { .. } => "run stopped",
+            _ => "run failed",
+        };
         // The run's error matters more than a failure to log it.
-        let _ = recording.log(time_s, LogLevel::Error, &format!("run failed: {e}"));
+        let _ = recording.log(time_s, LogLevel::Error, &format!("{what}: {e}"));
     }
     match recording.finish() {
         Ok(s) => (

@@ -174,11 +174,18 @@ impl ProcessUnit {
             problem,
             stderr_tail: Vec::new(),
         };
-        let mut child = Command::new(program)
+        let mut command = Command::new(program);
+        command
             .args(args)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
+            .stderr(Stdio::piped());
+        // A process group of its own: Ctrl-C in the terminal reaches only the master, which
+        // stops its run cleanly and then ends the unit. The server ends when its stdin closes,
+        // so it does not outlive the master even if the master is killed.
+        #[cfg(unix)]
+        std::os::unix::process::CommandExt::process_group(&mut command, 0);
+        let mut child = command
             .spawn()
             .map_err(|e| failed(ProcessProblem::Spawn(e.to_string())))?;
         let pid = child.id();
