@@ -220,99 +220,168 @@ fn a_run_records_its_overrides() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A child process killed when dropped, so that a failed assertion does not leave a run going.
-struct KillOnDrop(std::process::Child);
+/// A run of `hpgr run` to be stopped by a signal: killed when dropped, so that a failed
+/// assertion does not leave it going.
+struct StoppableRun {
+    child: std::process::Child,
+    dir: std::path::PathBuf,
+    stdout: Option<std::thread::JoinHandle<String>>,
+    stderr: Option<std::thread::JoinHandle<String>>,
+}
 
-impl Drop for KillOnDrop {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+/// How a [`StoppableRun`] ended.
+struct StoppedRun {
+    status: std::process::ExitStatus,
+    stdout: String,
+    stderr: String,
+    summary: serde_json::Value,
+}
+
+impl StoppableRun {
+    /// Starts `hpgr run ARGS --out DIR/stopped.mcap --summary DIR/stopped.json` in a fresh
+    /// `dir` with SIGINT and SIGTERM at their defaults (SIGINT ignored with `ignore_sigint`,
+    /// as for a shell script's `&` job), and waits until its recording appears: the run has
+    /// begun and its handler is in place.
+    fn start(dir: std::path::PathBuf, args: &[&str], ignore_sigint: bool) -> Self {
+        use std::os::unix::process::CommandExt;
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut command = Command::new(env!("CARGO_BIN_EXE_hpgr"));
+        command
+            .args(args)
+            .arg("--out")
+            .arg(dir.join("stopped.mcap"))
+            .arg("--summary")
+            .arg(dir.join("stopped.json"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        // SAFETY: only signal(2), async-signal-safe, between fork and exec. The test process
+        // may itself have been started with SIGINT ignored.
+        unsafe {
+            command.pre_exec(move || {
+                let sigint = if ignore_sigint {
+                    libc::SIG_IGN
+                } else {
+                    libc::SIG_DFL
+                };
+                libc::signal(libc::SIGINT, sigint);
+                libc::signal(libc::SIGTERM, libc::SIG_DFL);
+                Ok(())
+            });
+        }
+        let mut child = command.spawn().unwrap();
+        let read_all = |mut pipe: Box<dyn Read + Send>| {
+            std::thread::spawn(move || {
+                let mut text = String::new();
+                let _ = pipe.read_to_string(&mut text);
+                text
+            })
+        };
+        let stdout = Some(read_all(Box::new(child.stdout.take().unwrap())));
+        let stderr = Some(read_all(Box::new(child.stderr.take().unwrap())));
+        let mut run = Self {
+            child,
+            dir,
+            stdout,
+            stderr,
+        };
+        let begun = std::time::Instant::now();
+        while !run.dir.join("stopped.mcap").exists() {
+            if let Some(status) = run.child.try_wait().unwrap() {
+                let stderr = run.stderr.take().unwrap().join().unwrap();
+                panic!("the run ended before it began recording: {status:?}: {stderr}");
+            }
+            assert!(
+                begun.elapsed().as_secs() < 120,
+                "the run did not begin in 2 min"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        run
+    }
+
+    fn signal(&self, signal: i32) {
+        // SAFETY: a plain kill(2) of the child's pid.
+        assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0);
+    }
+
+    fn is_running(&mut self) -> bool {
+        self.child.try_wait().unwrap().is_none()
+    }
+
+    /// Waits (at most 2 min) for the run to end; its summary must have been written.
+    fn finish(mut self) -> StoppedRun {
+        let begun = std::time::Instant::now();
+        let status = loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                break status;
+            }
+            assert!(
+                begun.elapsed().as_secs() < 120,
+                "the run did not stop within 2 min"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        };
+        let stdout = self.stdout.take().unwrap().join().unwrap();
+        let stderr = self.stderr.take().unwrap().join().unwrap();
+        let text = std::fs::read_to_string(self.dir.join("stopped.json"))
+            .unwrap_or_else(|e| panic!("no summary ({e}): {status:?}: {stderr}"));
+        StoppedRun {
+            status,
+            stdout,
+            stderr,
+            summary: serde_json::from_str(&text).unwrap(),
+        }
     }
 }
 
-/// Starts `hpgr run ARGS --out DIR/stopped.mcap --summary DIR/stopped.json`, sends it `signal`
-/// 2 s after its recording appears (the run has begun, its handler in place), and returns how
-/// it ended, its stderr and the summary.
-fn run_and_stop(
-    dir: &std::path::Path,
-    args: &[&str],
-    signal: i32,
-) -> (std::process::ExitStatus, String, serde_json::Value) {
-    std::fs::create_dir_all(dir).unwrap();
-    let out = dir.join("stopped.mcap");
-    let summary = dir.join("stopped.json");
-    let mut child = KillOnDrop(
-        Command::new(env!("CARGO_BIN_EXE_hpgr"))
-            .args(args)
-            .arg("--out")
-            .arg(&out)
-            .arg("--summary")
-            .arg(&summary)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
-    let begun = std::time::Instant::now();
-    while !out.exists() {
-        if let Some(status) = child.0.try_wait().unwrap() {
-            let mut stderr = String::new();
-            child
-                .0
-                .stderr
-                .take()
-                .unwrap()
-                .read_to_string(&mut stderr)
-                .unwrap();
-            panic!("the run ended before it began recording: {status:?}: {stderr}");
-        }
-        assert!(
-            begun.elapsed().as_secs() < 120,
-            "the run did not begin in 2 min"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(50));
+impl Drop for StoppableRun {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
-    std::thread::sleep(std::time::Duration::from_secs(2));
-    // SAFETY: a plain kill(2) of the child's pid.
-    assert_eq!(unsafe { libc::kill(child.0.id() as i32, signal) }, 0);
-    let mut stderr = String::new();
-    child
-        .0
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
-    let status = child.0.wait().unwrap();
-    let run = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-    (status, stderr, run)
 }
 
 /// Ctrl-C in a coupled machine run: the run stops at the next coupling step, as a failed run
-/// does, with its recording finished and its summary written, and then ends by SIGINT.
+/// does, with its recording finished, its summary and table written, and then ends by SIGINT.
 #[test]
 fn a_run_stopped_by_sigint_keeps_what_it_did() {
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
     let dir = std::env::temp_dir().join(format!("hpgr-cli-sigint-{}", std::process::id()));
     let args = ["run", scene, "--quick", "--threads", "1"];
-    let (status, stderr, run) = run_and_stop(&dir, &args, libc::SIGINT);
+    let run = StoppableRun::start(dir.clone(), &args, false);
+    run.signal(libc::SIGINT);
+    let StoppedRun {
+        status,
+        stdout,
+        stderr,
+        summary,
+    } = run.finish();
     assert_eq!(status.signal(), Some(libc::SIGINT), "{status:?}: {stderr}");
     assert!(stderr.contains("stopped by SIGINT at t = "), "{stderr}");
-    let t = run["simulated_time_s"].as_f64().unwrap();
+    assert!(
+        stdout.contains("| throughput between the rolls (t/h) |"),
+        "{stdout}"
+    );
+    let t = summary["simulated_time_s"].as_f64().unwrap();
     assert!(
         t > 0.0 && t < 0.8,
         "stopped at {t} s, the slice runs to 0.8 s"
     );
     assert!(
-        run["error"]
+        summary["error"]
             .as_str()
             .unwrap()
             .starts_with("stopped by SIGINT"),
         "{}",
-        run["error"]
+        summary["error"]
     );
-    assert_eq!(run["stopped_by"], "SIGINT");
-    assert!(run["machine"].is_object(), "the machine's summary is kept");
+    assert_eq!(summary["stopped_by"], "SIGINT");
+    assert!(
+        summary["machine"].is_object(),
+        "the machine's summary is kept"
+    );
     let info = hpgr_bridge::record::info(&dir.join("stopped.mcap")).unwrap();
     assert!(info.finished, "the recording is finished");
     let end_s = info.end_time_ns.unwrap() as f64 * 1e-9;
@@ -323,9 +392,10 @@ fn a_run_stopped_by_sigint_keeps_what_it_did() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// SIGTERM in a pure-DEM run (the other stepping loop): the same, ending by SIGTERM.
+/// A pure-DEM run (the other stepping loop) started with SIGINT ignored keeps ignoring it, and
+/// SIGTERM stops it the same way, ending it by SIGTERM.
 #[test]
-fn a_pure_dem_run_stopped_by_sigterm_keeps_what_it_did() {
+fn a_pure_dem_run_ignores_an_ignored_sigint_and_stops_on_sigterm() {
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
     let dir = std::env::temp_dir().join(format!("hpgr-cli-sigterm-{}", std::process::id()));
     let args = [
@@ -336,10 +406,21 @@ fn a_pure_dem_run_stopped_by_sigterm_keeps_what_it_did() {
         "--set",
         "simulation.duration_s=1e4",
     ];
-    let (status, stderr, run) = run_and_stop(&dir, &args, libc::SIGTERM);
+    let mut run = StoppableRun::start(dir.clone(), &args, true);
+    run.signal(libc::SIGINT);
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    assert!(run.is_running(), "an ignored SIGINT stopped the run");
+    run.signal(libc::SIGTERM);
+    let StoppedRun {
+        status,
+        stderr,
+        summary,
+        ..
+    } = run.finish();
     assert_eq!(status.signal(), Some(libc::SIGTERM), "{status:?}: {stderr}");
-    assert_eq!(run["stopped_by"], "SIGTERM");
-    let t = run["simulated_time_s"].as_f64().unwrap();
+    assert!(stderr.contains("stopped by SIGTERM at t = "), "{stderr}");
+    assert_eq!(summary["stopped_by"], "SIGTERM");
+    let t = summary["simulated_time_s"].as_f64().unwrap();
     assert!(t > 0.0 && t < 1e4, "stopped at {t} s");
     let info = hpgr_bridge::record::info(&dir.join("stopped.mcap")).unwrap();
     assert!(info.finished, "the recording is finished");

@@ -71,15 +71,18 @@ pub fn with_measured_totals(
     throughput_t_per_h: Option<f64>,
 ) -> Result<MachineSummary, PbmError> {
     for (quantity, value) in [
-        ("measured power (kW)", power_kw),
-        ("measured throughput (t/h)", throughput_t_per_h),
+        ("measured power (--power-kw, kW)", power_kw),
+        (
+            "measured throughput (--throughput-t-per-h, t/h)",
+            throughput_t_per_h,
+        ),
     ] {
         if let Some(v) = value.filter(|v| !(v.is_finite() && *v > 0.0)) {
             return pbm_err(quantity, format!("must be > 0, got {v}"));
         }
     }
     if let Some(p) = power_kw {
-        if summary.power_w != 0.0 {
+        if summary.power_w.is_finite() && summary.power_w != 0.0 {
             let scale = 1e3 * p / summary.power_w;
             summary.power_fixed_w *= scale;
             summary.power_floating_w *= scale;
@@ -87,7 +90,8 @@ pub fn with_measured_totals(
         summary.power_w = 1e3 * p;
     }
     if let Some(q) = throughput_t_per_h {
-        if summary.throughput_total_kg_per_s != 0.0 {
+        if summary.throughput_total_kg_per_s.is_finite() && summary.throughput_total_kg_per_s != 0.0
+        {
             let scale = q / 3.6 / summary.throughput_total_kg_per_s;
             summary.throughput_rolls_kg_per_s *= scale;
             summary.throughput_bypass_kg_per_s *= scale;
@@ -383,12 +387,25 @@ mod tests {
         assert!((parts_kg_per_s / measured.throughput_total_kg_per_s - 1.0).abs() < 1e-12);
         let e_j_per_kg = 47.2e3 / (19.9 / 3.6);
         assert!((measured.specific_energy_j_per_kg / e_j_per_kg - 1.0).abs() < 1e-12);
+        let m_kg_per_m3 = (19.9 / 3.6) / (1.0 * 0.32 * 0.35);
+        assert!((measured.specific_throughput_kg_per_m3 / m_kg_per_m3 - 1.0).abs() < 1e-12);
+        for (f_run, f_measured) in run
+            .flow_profile_kg_per_s
+            .iter()
+            .zip(&measured.flow_profile_kg_per_s)
+        {
+            assert!((f_measured / (f_run * 19.9 / 19.5) - 1.0).abs() < 1e-12);
+        }
         // Every section's energy scales by the ratio of the specific energies; the shares stay.
         let scale = (47.2 / 19.9) / (38.7 / 19.5);
         for (e_run, e_measured) in energies(&run).iter().zip(energies(&measured)) {
             assert!((e_measured / (e_run * scale) - 1.0).abs() < 1e-12);
         }
-        // One total alone replaces only itself.
+        // The run's own totals change nothing; one total alone replaces only itself.
+        let same = with_measured_totals(run.clone(), Some(38.7), Some(19.5)).unwrap();
+        for (e_run, e_same) in energies(&run).iter().zip(energies(&same)) {
+            assert!((e_same / e_run - 1.0).abs() < 1e-12);
+        }
         let power_only = with_measured_totals(run.clone(), Some(47.2), None).unwrap();
         assert!((power_only.power_w / 47.2e3 - 1.0).abs() < 1e-15);
         assert_eq!(
@@ -405,9 +422,9 @@ mod tests {
         assert!((at_measured * scale / at_run - 1.0).abs() < 1e-6);
         for bad in [0.0, -1.0, f64::NAN] {
             let e = with_measured_totals(run.clone(), Some(bad), None).unwrap_err();
-            assert!(e.to_string().contains("measured power (kW)"), "{e}");
+            assert!(e.to_string().contains("--power-kw"), "{e}");
             let e = with_measured_totals(run.clone(), None, Some(bad)).unwrap_err();
-            assert!(e.to_string().contains("measured throughput (t/h)"), "{e}");
+            assert!(e.to_string().contains("--throughput-t-per-h"), "{e}");
         }
     }
 }

@@ -180,11 +180,25 @@ impl ProcessUnit {
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        // A process group of its own: Ctrl-C in the terminal reaches only the master, which
-        // stops its run cleanly and then ends the unit. The server ends when its stdin closes,
-        // so it does not outlive the master even if the master is killed.
+        // Signals meant for the master stay with it: the server has a process group of its own
+        // (Ctrl-C in the terminal reaches only the master) and ignores SIGINT and SIGTERM (a
+        // batch system signals every process of a job). The master then stops its run
+        // cleanly and ends the unit; the server also ends when its stdin closes, so it does
+        // not outlive a killed master.
         #[cfg(unix)]
-        std::os::unix::process::CommandExt::process_group(&mut command, 0);
+        {
+            use std::os::unix::process::CommandExt;
+            command.process_group(0);
+            // SAFETY: between fork and exec the closure only calls signal(2), which is
+            // async-signal-safe; an ignored disposition survives exec.
+            unsafe {
+                command.pre_exec(|| {
+                    libc::signal(libc::SIGINT, libc::SIG_IGN);
+                    libc::signal(libc::SIGTERM, libc::SIG_IGN);
+                    Ok(())
+                });
+            }
+        }
         let mut child = command
             .spawn()
             .map_err(|e| failed(ProcessProblem::Spawn(e.to_string())))?;
