@@ -7,17 +7,17 @@
 //! there.
 
 pub mod interrupt;
+pub mod progress;
 pub mod recording;
 pub mod scene_view;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use glam::DVec3;
 use hpgr_dem::{BodyMotion, BodyState, Dem, DemError, Wrench};
 use hpgr_mbd::{CoSimulationUnit, MbdError};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::cosim::{CoSimulation, CosimError, DemBed};
@@ -28,6 +28,7 @@ use crate::report::MACHINE_LAYOUT_JSON_KEY;
 use crate::scene::particle_csv::final_particles_csv;
 use crate::scene::{BuiltScene, MbdChoice};
 use interrupt::{requested_stop, StopSignal};
+use progress::Progress;
 use recording::RunRecording;
 
 /// How to run a scene.
@@ -35,7 +36,7 @@ use recording::RunRecording;
 pub struct RunOptions {
     /// Run up to this simulated time instead of `simulation.duration_s`, s.
     pub until_s: Option<f64>,
-    /// Show a progress bar on stderr (hidden anyway when stderr is not a terminal).
+    /// Show the progress on stderr: a bar on a terminal, else a line a minute ([`progress`]).
     pub progress: bool,
     /// Threads of the rayon pool the run is in, for the summary (0: unknown).
     pub threads: usize,
@@ -255,21 +256,6 @@ impl Impulses {
     }
 }
 
-fn progress_bar(show: bool, total_steps: u64) -> ProgressBar {
-    if !show {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(total_steps);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} {bar:30} {pos}/{len} steps {per_sec} ETA {eta} {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.enable_steady_tick(Duration::from_millis(500));
-    bar
-}
-
 /// Runs `scene` from its current time to `until_s` (or its duration) in the current rayon pool;
 /// `scene_name` labels the summary; the scene is left in its final state. A failure part way,
 /// or a stop signal ([`interrupt`]), ends the run early with the message in
@@ -283,13 +269,12 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
     let steps_start = scene.dem.step_count();
     let rebuilds_start = scene.dem.rebuild_count();
     let mut impulses = Impulses::new(scene.dem.bodies().len());
-    let bar = progress_bar(options.progress, total_steps);
+    let mut progress = Progress::new(options.progress, &scene.dem, total_steps, end_s);
     let clock = Instant::now();
 
     let (coupling, machine, recorded, error) = match scene.coupling.clone() {
         None => {
-            let (recorded, error) =
-                run_dem(scene, end_s, options, &mut impulses, &bar, steps_start);
+            let (recorded, error) = run_dem(scene, end_s, options, &mut impulses, &mut progress);
             (None, None, recorded, error)
         }
         Some(coupled) => {
@@ -304,8 +289,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
                 end_s,
                 options,
                 &mut impulses,
-                &bar,
-                steps_start,
+                &mut progress,
             );
             (
                 outcome.coupling,
@@ -316,7 +300,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         }
     };
     let wall_time_s = clock.elapsed().as_secs_f64();
-    bar.finish_and_clear();
+    progress.finish();
 
     let dem = &scene.dem;
     let bodies = dem
@@ -439,8 +423,7 @@ fn run_dem(
     end_s: f64,
     options: &RunOptions,
     impulses: &mut Impulses,
-    bar: &ProgressBar,
-    steps_start: u64,
+    progress: &mut Progress,
 ) -> (Option<String>, Option<RunError>) {
     let dt = scene.dem.config().dt_s;
     let mut recording = None;
@@ -482,21 +465,11 @@ fn run_dem(
             if let Some(r) = recording.as_mut() {
                 r.record(dem, &report.wrench, None)?;
             }
-            show_progress(bar, dem, end_s, steps_start, "");
+            progress.update(dem, "");
             check_stop_request(dem.time_s())?;
         }
     })();
     close_recording(recording, scene.dem.time_s(), result.err())
-}
-
-fn show_progress(bar: &ProgressBar, dem: &Dem, end_s: f64, steps_start: u64, extra: &str) {
-    bar.set_position(dem.step_count() - steps_start);
-    bar.set_message(format!(
-        "t = {:.4} / {:.4} s, {} particles{extra}",
-        dem.time_s(),
-        end_s,
-        dem.particles().len()
-    ));
 }
 
 /// What a coupled run gives back.
@@ -519,8 +492,7 @@ fn run_coupled(
     end_s: f64,
     options: &RunOptions,
     impulses: &mut Impulses,
-    bar: &ProgressBar,
-    steps_start: u64,
+    progress: &mut Progress,
 ) -> CoupledOutcome {
     let failed = |error: RunError| CoupledOutcome {
         coupling: None,
@@ -636,11 +608,8 @@ fn run_coupled(
                         blocks.push(block);
                     }
                 }
-                show_progress(
-                    bar,
+                progress.update(
                     sim.bed().dem(),
-                    end_s,
-                    steps_start,
                     &format!(", gap {:.3} mm", 1e3 * (roll.x_m + sim.press().gap_at_x0_m)),
                 );
                 check_stop_request(sim.bed().dem().time_s())?;
