@@ -69,12 +69,20 @@ extern "C" fn record_stop_signal(signal: libc::c_int) {
         .compare_exchange(0, signal, Ordering::Relaxed, Ordering::Relaxed)
         .is_err()
     {
-        // SAFETY: both are async-signal-safe; the signal is blocked while its handler runs, so
-        // it is delivered, with its default action, when the handler returns.
-        unsafe {
-            libc::signal(signal, libc::SIG_DFL);
-            libc::raise(signal);
-        }
+        // The signal is blocked while its handler runs, so it is delivered, with its default
+        // action, when the handler returns.
+        raise_with_default_action(signal);
+    }
+}
+
+/// Restores `signal`'s default action and raises it in the calling thread (async-signal-safe:
+/// signal(2) and raise(3) only).
+#[cfg(unix)]
+fn raise_with_default_action(signal: libc::c_int) {
+    // SAFETY: both calls are async-signal-safe and take any signal number.
+    unsafe {
+        libc::signal(signal, libc::SIG_DFL);
+        libc::raise(signal);
     }
 }
 
@@ -92,10 +100,6 @@ pub fn requested_stop() -> Option<StopSignal> {
 pub fn end_by_stop_signal() {
     #[cfg(unix)]
     if let Some(StopSignal(signal)) = requested_stop() {
-        // SAFETY: restoring the default action and raising the signal in the calling thread.
-        unsafe {
-            libc::signal(signal, libc::SIG_DFL);
-            libc::raise(signal);
-        }
+        raise_with_default_action(signal);
     }
 }
