@@ -3,7 +3,7 @@
 use glam::{DMat3, DQuat, DVec3};
 
 /// Pose and velocity of a body at one instant, world frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BodyState {
     /// Position of the body origin, m.
     pub position_m: DVec3,
@@ -179,7 +179,7 @@ impl BodyMotion {
 }
 
 /// Force and torque that the particles exert on a body, averaged over an interval.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Wrench {
     /// Force, N.
     pub force_n: DVec3,

@@ -378,7 +378,7 @@ fn draw_class(probs: &[f64], rng: &mut SplitMix64) -> usize {
 
 /// The changing part of a factory: its random generator, what it inserted, when it inserts
 /// next. Part of the solver state, so a snapshot restores it bit for bit.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FactoryState {
     rng: SplitMix64,
     density_kg_m3: f64,

@@ -41,7 +41,7 @@ impl OutletSpec {
 }
 
 /// What an outlet has removed so far. Part of the solver state.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OutletState {
     removed_kg: f64,
     removed_count: u64,

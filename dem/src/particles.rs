@@ -20,7 +20,7 @@ pub struct NewParticle {
 /// All particles, structure of arrays; index `i` is a slot, `id[i]` the stable identity.
 ///
 /// Slots are renumbered by insertion, deletion and the periodic spatial re-sort; ids never are.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ParticleSet {
     /// Stable id of each particle.
     pub id: Vec<u64>,

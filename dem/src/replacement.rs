@@ -64,7 +64,7 @@ pub const UNBREAKABLE_BELOW_D_MIN: f64 = std::f64::consts::SQRT_2;
 const PLACEMENT_TRIES: usize = 8;
 
 /// One breakage event in the fines ledger.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FinesRecord {
     /// Time of the event, s.
     pub time_s: f64,
@@ -92,7 +92,7 @@ impl FinesRecord {
 }
 
 /// What breakage did so far, and the ledger records not yet taken (part of the solver's state).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct BreakageState {
     pub(crate) rng: SplitMix64,
     /// Ledger records since the last [`crate::Dem::take_fines_records`].

@@ -2,7 +2,7 @@
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a small, fast, deterministic 64-bit generator. Its
 /// whole state is one `u64`, so it clones and restores bit for bit with the solver state.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct SplitMix64 {
     state: u64,
 }

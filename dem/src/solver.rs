@@ -85,7 +85,7 @@ impl Default for DemConfig {
 }
 
 /// Everything that changes during a run: a snapshot of it restores the run bit for bit.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct DemState {
     /// Simulated time, s.
     pub time_s: f64,

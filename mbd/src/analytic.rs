@@ -27,7 +27,7 @@ pub const MIN_SUBSTEPS: usize = 16;
 pub type AnalyticRoll = RollUnit<Rk4Integrator>;
 
 /// The RK4 integrator of [`AnalyticRoll`]: the state as six numbers.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Rk4Integrator {
     state: RollState,
 }

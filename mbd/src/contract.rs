@@ -404,6 +404,20 @@ pub enum MbdError {
         /// The snapshot's model name.
         found: String,
     },
+    /// The unit cannot turn its state into bytes (FMI 3.0: `canSerializeFMUState` false).
+    #[error("model `{model}` cannot serialize its state (no checkpoints with this MBD unit)")]
+    CannotSerializeState {
+        /// The unit's model name.
+        model: String,
+    },
+    /// A serialized state could not be written or read back.
+    #[error("serialized state of model `{model}`: {problem}")]
+    SerializedState {
+        /// The unit's model name.
+        model: String,
+        /// What went wrong.
+        problem: String,
+    },
     /// The process behind a `process` unit failed: it could not be started, exited, gave no
     /// answer in time, or wrote something that is not the protocol. Its process is killed and the
     /// unit answers every later call with this same error.
@@ -476,6 +490,25 @@ pub trait CoSimulationUnit: Send {
 
     /// Restores a snapshot from [`CoSimulationUnit::get_state`] of this kind of unit, bit for bit.
     fn set_state(&mut self, state: &UnitState) -> Result<(), MbdError>;
+
+    /// The snapshot `state` (from [`CoSimulationUnit::get_state`] of this kind of unit) as
+    /// bytes, for a checkpoint file (FMI 3.0's `fmi3SerializeFMUState`). A unit that cannot
+    /// (the default) answers [`MbdError::CannotSerializeState`].
+    fn serialize_state(&self, state: &UnitState) -> Result<Vec<u8>, MbdError> {
+        let _ = state;
+        Err(MbdError::CannotSerializeState {
+            model: self.model_description().model_name.clone(),
+        })
+    }
+
+    /// The snapshot that [`CoSimulationUnit::serialize_state`] of this kind of unit turned into
+    /// `bytes`, for [`CoSimulationUnit::set_state`] (FMI 3.0's `fmi3DeserializeFMUState`).
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<UnitState, MbdError> {
+        let _ = bytes;
+        Err(MbdError::CannotSerializeState {
+            model: self.model_description().model_name.clone(),
+        })
+    }
 
     /// Ends the simulation. Any state but `Terminated` → `Terminated`.
     fn terminate(&mut self) -> Result<(), MbdError>;

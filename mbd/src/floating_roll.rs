@@ -240,7 +240,7 @@ pub fn describe(model_name: &str) -> ModelDescription {
 }
 
 /// The parameters of a floating roll (see [`vr`] for each one's meaning and unit).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[allow(missing_docs)] // Each field is the parameter of the same name in `vr`.
 pub struct RollParameters {
     pub mass_kg: f64,
@@ -266,7 +266,7 @@ pub struct RollParameters {
 }
 
 /// The inputs of a floating roll, held constant over a step (see [`vr`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[allow(missing_docs)] // Each field is the input of the same name in `vr`.
 pub struct RollInputs {
     pub bed_force_x_n: f64,
@@ -277,7 +277,7 @@ pub struct RollInputs {
 }
 
 /// The dynamic state of a floating roll.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RollState {
     /// Roll-centre position x, m.
     pub x_m: f64,
@@ -325,7 +325,7 @@ impl RollState {
 }
 
 /// Reactions averaged over the last step (impulse / h).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepAverages {
     /// Mean end-stop force along +x, N.
     pub stop_force_mean_n: f64,
@@ -594,7 +594,9 @@ impl RollInputs {
 /// An integrator is created from the parameters at `exit_initialization` (in the initial state)
 /// and stepped on a copy by [`RollUnit::do_step`], which keeps the copy only if the step succeeds
 /// with a finite state — so an integrator need not undo anything itself.
-pub trait RollIntegrator: Clone + Send + Sync + 'static {
+pub trait RollIntegrator:
+    Clone + Send + Sync + serde::Serialize + serde::de::DeserializeOwned + 'static
+{
     /// The model name in the description and the snapshots.
     const MODEL_NAME: &'static str;
 
@@ -613,8 +615,10 @@ pub trait RollIntegrator: Clone + Send + Sync + 'static {
     fn state(&self) -> RollState;
 }
 
-/// Everything a [`RollUnit`]'s behaviour depends on; a clone is the `get_state` snapshot.
-#[derive(Clone)]
+/// Everything a [`RollUnit`]'s behaviour depends on; a clone is the `get_state` snapshot, and
+/// its bincode encoding the serialized one.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
+#[serde(bound = "I: RollIntegrator")]
 struct Core<I> {
     time_s: f64,
     params: RollParameters,
@@ -906,6 +910,22 @@ impl<I: RollIntegrator> CoSimulationUnit for RollUnit<I> {
         let core: &Core<I> = state.data(I::MODEL_NAME)?;
         self.core = core.clone();
         Ok(())
+    }
+
+    fn serialize_state(&self, state: &UnitState) -> Result<Vec<u8>, MbdError> {
+        let core: &Core<I> = state.data(I::MODEL_NAME)?;
+        bincode::serialize(core).map_err(|e| MbdError::SerializedState {
+            model: I::MODEL_NAME.to_string(),
+            problem: e.to_string(),
+        })
+    }
+
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<UnitState, MbdError> {
+        let core: Core<I> = bincode::deserialize(bytes).map_err(|e| MbdError::SerializedState {
+            model: I::MODEL_NAME.to_string(),
+            problem: e.to_string(),
+        })?;
+        Ok(UnitState::new(I::MODEL_NAME, core))
     }
 
     fn terminate(&mut self) -> Result<(), MbdError> {

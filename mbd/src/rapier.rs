@@ -112,6 +112,12 @@ impl Workspace {
     }
 }
 
+impl Default for Workspace {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Clone for Workspace {
     fn clone(&self) -> Self {
         Self::new()
@@ -120,7 +126,7 @@ impl Clone for Workspace {
 
 /// The integrator of [`RapierRoll`]: a whole rapier world holding the roll body, plus the spin
 /// as two scalars. A clone is an independent copy that continues bit for bit.
-#[derive(Clone)]
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
 pub struct RapierIntegrator {
     bodies: RigidBodySet,
     colliders: ColliderSet,
@@ -132,6 +138,8 @@ pub struct RapierIntegrator {
     narrow_phase: NarrowPhase,
     ccd_solver: CCDSolver,
     integration_parameters: IntegrationParameters,
+    /// Not part of the serialized state: it holds nothing a step depends on.
+    #[serde(skip)]
     pipeline: Workspace,
     /// The roll body in `bodies`.
     roll: RigidBodyHandle,

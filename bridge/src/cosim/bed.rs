@@ -32,7 +32,7 @@ impl RollMotion {
 }
 
 /// What the bed did to the roll over an interval: impulse averages.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BedLoad {
     /// Mean force on the floating roll along x (positive away from the gap), N.
     pub force_x_n: f64,
@@ -71,6 +71,26 @@ pub trait Bed: Send {
 
     /// Restores a snapshot of this bed; the run continues bit for bit.
     fn set_state(&mut self, state: &BedState) -> Result<(), CosimError>;
+
+    /// A snapshot of this bed as bytes, for a checkpoint file.
+    fn serialize_state(&self, state: &BedState) -> Result<Vec<u8>, CosimError>;
+
+    /// The snapshot that [`Bed::serialize_state`] of this kind of bed turned into `bytes`.
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<BedState, CosimError>;
+}
+
+/// `value` in the checkpoints' encoding (bincode: every bit of every number kept).
+pub(crate) fn encode<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, CosimError> {
+    bincode::serialize(value).map_err(|e| CosimError::State(format!("serializing: {e}")))
+}
+
+/// The `T` that [`encode`] turned into `bytes`; `what` names it in the error.
+pub(crate) fn decode<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    what: &str,
+) -> Result<T, CosimError> {
+    bincode::deserialize(bytes)
+        .map_err(|e| CosimError::State(format!("the serialized {what} state cannot be read: {e}")))
 }
 
 /// An analytic bed: a Winkler foundation of spring–dampers under the roll, uniform along the roll
@@ -82,7 +102,7 @@ pub trait Bed: Send {
 /// the roll along +x with `(k/L) δ − (c/L)(ẋ − y ψ̇)` per unit length; the integrals over the
 /// contact part of [−L/2, L/2] are exact. The mean over an interval is the midpoint rule over
 /// sub-steps of `dt_s` (second order; the DEM samples its forces once per sub-step, at its end).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SpringBed {
     /// Total stiffness k (all of the roll in contact), N/m.
     pub stiffness_n_per_m: f64,
@@ -189,6 +209,21 @@ impl Bed for SpringBed {
             .ok_or_else(|| CosimError::State("the snapshot is not a spring bed's".into()))?;
         *self = bed.clone();
         Ok(())
+    }
+
+    fn serialize_state(&self, state: &BedState) -> Result<Vec<u8>, CosimError> {
+        let bed = state
+            .0
+            .downcast_ref::<SpringBed>()
+            .ok_or_else(|| CosimError::State("the snapshot is not a spring bed's".into()))?;
+        encode(bed)
+    }
+
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<BedState, CosimError> {
+        Ok(BedState(Box::new(decode::<SpringBed>(
+            bytes,
+            "spring bed",
+        )?)))
     }
 }
 

@@ -6,7 +6,7 @@ use glam::{DQuat, DVec3};
 use hpgr_dem::{BodyMotion, BodyState, Dem, DemState};
 use hpgr_mbd::floating_roll::RollState;
 
-use super::bed::{Bed, BedLoad, BedState, RollMotion};
+use super::bed::{decode, encode, Bed, BedLoad, BedState, RollMotion};
 use super::hinge::{Hinge, HingeState};
 use super::CosimError;
 
@@ -21,6 +21,7 @@ struct Hinges {
 }
 
 /// A [`DemBed`]'s snapshot: the solver's and the hinges' states.
+#[derive(serde::Serialize, serde::Deserialize)]
 struct DemBedState {
     dem: DemState,
     hinges: Vec<HingeState>,
@@ -198,6 +199,18 @@ impl Bed for DemBed<'_> {
             .map_err(|source| CosimError::Dem { time_s, source })?;
         self.hinges.states.clone_from(&state.hinges);
         Ok(())
+    }
+
+    fn serialize_state(&self, state: &BedState) -> Result<Vec<u8>, CosimError> {
+        let state = state
+            .0
+            .downcast_ref::<DemBedState>()
+            .ok_or_else(|| CosimError::State("the snapshot is not a DEM bed's".into()))?;
+        encode(state)
+    }
+
+    fn deserialize_state(&self, bytes: &[u8]) -> Result<BedState, CosimError> {
+        Ok(BedState(Box::new(decode::<DemBedState>(bytes, "DEM bed")?)))
     }
 }
 

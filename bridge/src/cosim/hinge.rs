@@ -36,7 +36,7 @@ pub struct Hinge {
 }
 
 /// The evolving state of a [`Hinge`].
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HingeState {
     /// Angle θ from the starting pose, rad.
     pub angle_rad: f64,

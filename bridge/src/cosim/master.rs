@@ -6,7 +6,7 @@ use std::time::Instant;
 use hpgr_mbd::floating_roll::RollState;
 use hpgr_mbd::{CoSimulationUnit, MbdError, StepOutcome, UnitState};
 
-use super::bed::{whole_steps, Bed, BedLoad, BedState, RollMotion};
+use super::bed::{decode, encode, whole_steps, Bed, BedLoad, BedState, RollMotion};
 use super::press::{Press, PressForces};
 use super::CosimError;
 
@@ -93,7 +93,7 @@ pub struct CouplingSettings {
 }
 
 /// Counts of the step-size control.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct CouplingStats {
     /// Steps accepted.
     pub accepted: u64,
@@ -164,7 +164,7 @@ impl RollVariables {
 }
 
 /// The master's own evolving state (part of every snapshot).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 struct History {
     time_s: f64,
     roll: RollState,
@@ -179,6 +179,14 @@ struct History {
 pub struct CoSimulationState {
     bed: BedState,
     mbd: UnitState,
+    history: History,
+}
+
+/// A [`CoSimulationState`] with the bed's and the unit's parts serialized.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SerializedState {
+    bed: Vec<u8>,
+    mbd: Vec<u8>,
     history: History,
 }
 
@@ -347,6 +355,35 @@ impl<B: Bed> CoSimulation<B> {
             })?;
         self.history = state.history.clone();
         Ok(())
+    }
+
+    /// A snapshot from [`CoSimulation::get_state`] as bytes (the bed's, the MBD unit's and the
+    /// master's), for a checkpoint file.
+    pub fn serialize_state(&self, state: &CoSimulationState) -> Result<Vec<u8>, CosimError> {
+        let time_s = state.history.time_s;
+        encode(&SerializedState {
+            bed: self.bed.serialize_state(&state.bed)?,
+            mbd: self
+                .mbd
+                .serialize_state(&state.mbd)
+                .map_err(|source| CosimError::Mbd { time_s, source })?,
+            history: state.history.clone(),
+        })
+    }
+
+    /// The snapshot that [`CoSimulation::serialize_state`] turned into `bytes`, for
+    /// [`CoSimulation::set_state`].
+    pub fn deserialize_state(&self, bytes: &[u8]) -> Result<CoSimulationState, CosimError> {
+        let s: SerializedState = decode(bytes, "co-simulation")?;
+        let time_s = s.history.time_s;
+        Ok(CoSimulationState {
+            bed: self.bed.deserialize_state(&s.bed)?,
+            mbd: self
+                .mbd
+                .deserialize_state(&s.mbd)
+                .map_err(|source| CosimError::Mbd { time_s, source })?,
+            history: s.history,
+        })
     }
 
     /// Takes one coupling step (retrying smaller ones after rejections when H is adaptive).

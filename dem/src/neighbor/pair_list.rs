@@ -39,7 +39,7 @@ struct PairHistory {
 }
 
 /// The pair list with its contact history.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairList {
     /// Force-loop chunk length the reverse list was built for ([`force_chunk_len`]).
     pub chunk_len: usize,

@@ -8,7 +8,7 @@ use super::pair_list::{CHUNK, NEW_SLOT};
 use crate::wall::MAX_TOUCHES_PER_WALL;
 
 /// Contact history of one particle with one wall: one entry per wall element touched.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallHistory {
     /// Number of entries in use.
     pub len: u8,
@@ -45,7 +45,7 @@ impl WallHistory {
 }
 
 /// CSR by particle slot of (wall, history) candidates.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct WallList {
     /// CSR offsets by particle slot (len = particles + 1).
     pub offsets: Vec<u32>,
