@@ -2,6 +2,8 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -9,6 +11,7 @@ use hpgr_bridge::bench::{breakage_cost, coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
 use hpgr_bridge::record::RunMetadata;
+use hpgr_bridge::run::checkpoint::{Checkpoint, CheckpointOptions, RunIdentity, DEFAULT_INTERVAL};
 use hpgr_bridge::run::interrupt::{end_by_stop_signal, stop_runs_on_signals};
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
 use hpgr_bridge::scene::{BuiltScene, MbdChoice, Scene, SceneOverride};
@@ -54,6 +57,18 @@ enum Command {
         /// machine.press.specific_force_n_per_mm2=2.5, materials[0].youngs_modulus_pa=1e9).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<SceneOverride>,
+        /// Write the run's whole state to this file as it goes (every --checkpoint-every-min
+        /// of wall time, and when it ends or is stopped), for --resume.
+        #[arg(long, value_name = "FILE")]
+        checkpoint: Option<PathBuf>,
+        /// Wall time between two checkpoints, minutes (default 15).
+        #[arg(long, value_name = "MINUTES")]
+        checkpoint_every_min: Option<f64>,
+        /// Carry on the run that wrote this checkpoint (the same scene, --set, --quick and MBD
+        /// unit) to --until or the scene's duration. It goes on writing its checkpoints to
+        /// this file unless --checkpoint names another.
+        #[arg(long, value_name = "FILE")]
+        resume: Option<PathBuf>,
     },
     /// Validates a scene without running it and describes it.
     Check {
@@ -271,6 +286,9 @@ fn dispatch(cli: Cli) -> Result<()> {
             summary,
             quick,
             overrides,
+            checkpoint,
+            checkpoint_every_min,
+            resume,
         } => run_command(
             &scene,
             RunFlags {
@@ -282,6 +300,9 @@ fn dispatch(cli: Cli) -> Result<()> {
                 summary,
                 quick,
                 overrides,
+                checkpoint,
+                checkpoint_every_min,
+                resume,
             },
         ),
         Command::Check { scene, overrides } => check_command(&scene, &overrides),
@@ -387,6 +408,70 @@ fn load(path: &Path, overrides: &[SceneOverride], quick: bool) -> Result<(BuiltS
     Ok((built, scene.text))
 }
 
+/// The checkpoints of `hpgr run` (`--checkpoint`, `--checkpoint-every-min`, `--resume`) of
+/// `scene` (its text `scene_text`, the MBD unit `mbd` if `--mbd` names one): where and how
+/// often to write them, and the checkpoint to resume, refused unless it is of this run.
+fn checkpoints_of(
+    flags: &RunFlags,
+    scene: &BuiltScene,
+    scene_text: &str,
+    mbd: Option<MbdChoice>,
+) -> Result<(Option<CheckpointOptions>, Option<Checkpoint>)> {
+    if let Some(m) = flags.checkpoint_every_min {
+        if !(m.is_finite() && m >= 0.0) {
+            bail!("--checkpoint-every-min must be a number of minutes ≥ 0, got {m}");
+        }
+        if flags.checkpoint.is_none() && flags.resume.is_none() {
+            bail!("--checkpoint-every-min needs --checkpoint FILE (or --resume FILE)");
+        }
+    }
+    // A resumed run goes on writing its checkpoints where they were, unless told otherwise.
+    let Some(path) = flags.checkpoint.clone().or_else(|| flags.resume.clone()) else {
+        return Ok((None, None));
+    };
+    let unit = scene.coupling.as_ref().map(|c| mbd.unwrap_or(c.mbd));
+    if let Some(MbdChoice::Process(_)) = unit {
+        bail!(
+            "--checkpoint and --resume need an in-process MBD unit (--mbd rapier or analytic): \
+             the `process` unit cannot serialize its state"
+        );
+    }
+    let identity = RunIdentity {
+        scene: scene_text.to_string(),
+        quick: flags.quick,
+        mbd: unit.map(|u| u.to_string()),
+    };
+    let resume = match &flags.resume {
+        None => None,
+        Some(p) => {
+            let c = Checkpoint::read(p).map_err(|e| anyhow::anyhow!("--resume: {e}"))?;
+            if let Some(why) = c.identity.difference(&identity) {
+                bail!(
+                    "--resume: `{}` is not a checkpoint of this run: {why}",
+                    p.display()
+                );
+            }
+            if let Some(t) = flags.until.filter(|&t| t < c.time_s) {
+                bail!(
+                    "--until {t} s is before the checkpoint `{}` (t = {} s)",
+                    p.display(),
+                    c.time_s
+                );
+            }
+            Some(c)
+        }
+    };
+    let interval = flags
+        .checkpoint_every_min
+        .map_or(DEFAULT_INTERVAL, |m| Duration::from_secs_f64(60.0 * m));
+    let options = CheckpointOptions {
+        path,
+        interval,
+        identity,
+    };
+    Ok((Some(options), resume))
+}
+
 /// The flags of `hpgr run`.
 struct RunFlags {
     mbd: Option<String>,
@@ -397,6 +482,9 @@ struct RunFlags {
     summary: Option<PathBuf>,
     quick: bool,
     overrides: Vec<SceneOverride>,
+    checkpoint: Option<PathBuf>,
+    checkpoint_every_min: Option<f64>,
+    resume: Option<PathBuf>,
 }
 
 fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
@@ -420,6 +508,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     }
     let pool = builder.build().context("building the thread pool")?;
     let (mut scene, scene_text) = load(path, &flags.overrides, flags.quick)?;
+    let (checkpoint, resume) = checkpoints_of(&flags, &scene, &scene_text, mbd)?;
     let mut metadata = RunMetadata::new();
     metadata
         .insert("scene_file", path.display().to_string())
@@ -436,6 +525,12 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
             std::env::args().collect::<Vec<_>>().join(" "),
         )
         .insert("threads", pool.current_num_threads().to_string());
+    if let (Some(c), Some(p)) = (&resume, &flags.resume) {
+        metadata.insert(
+            "resumed_from",
+            format!("{} at t = {} s", p.display(), c.time_s),
+        );
+    }
     let file_name = path
         .file_name()
         .map_or("scene.toml".into(), |n| n.to_string_lossy().into_owned());
@@ -450,6 +545,8 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         mbd,
         out: flags.out,
         metadata,
+        checkpoint,
+        resume: resume.map(Arc::new),
     };
     // The summary's label says what ran: the file and any key changed on the command line.
     let mut name = path.display().to_string();
@@ -469,6 +566,9 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     }
     if let Some(recording) = &summary.recording {
         eprintln!("recorded {recording}");
+    }
+    if let Some(checkpoint) = &summary.checkpoint {
+        eprintln!("checkpoint {checkpoint} (carry the run on with --resume)");
     }
     if let Some(m) = &summary.machine {
         println!("{}", m.table_markdown());

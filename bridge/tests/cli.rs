@@ -349,7 +349,17 @@ impl Drop for StoppableRun {
 fn a_run_stopped_by_sigint_keeps_what_it_did() {
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
     let dir = std::env::temp_dir().join(format!("hpgr-cli-sigint-{}", std::process::id()));
-    let args = ["run", scene, "--quick", "--threads", "1"];
+    let checkpoint = dir.join("stopped.ckpt");
+    let checkpoint_arg = checkpoint.to_str().unwrap();
+    let args = [
+        "run",
+        scene,
+        "--quick",
+        "--threads",
+        "1",
+        "--checkpoint",
+        checkpoint_arg,
+    ];
     let run = StoppableRun::start(dir.clone(), &args, false);
     run.signal(libc::SIGINT);
     let StoppedRun {
@@ -388,6 +398,17 @@ fn a_run_stopped_by_sigint_keeps_what_it_did() {
     assert!(
         (end_s - t).abs() < 1e-6,
         "recorded to {end_s} s, stopped at {t} s"
+    );
+    // The checkpoint is the stopped run's, to resume it (bridge/tests/checkpoint.rs).
+    let saved = hpgr_bridge::run::checkpoint::Checkpoint::read(&checkpoint).unwrap();
+    assert_eq!(saved.time_s, t, "checkpoint at {} s", saved.time_s);
+    assert!(
+        summary["checkpoint"]
+            .as_str()
+            .unwrap()
+            .contains("stopped.ckpt"),
+        "{}",
+        summary["checkpoint"]
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }

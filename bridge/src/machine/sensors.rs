@@ -54,7 +54,7 @@ fn product_class(d_m: f64) -> usize {
     PRODUCT_SIEVES_M.partition_point(|&s| s <= d_m)
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SensorBlock {
     /// Block start, s.
     pub start_s: f64,
@@ -90,7 +90,7 @@ pub struct StepObservation<'a> {
 }
 
 /// Time-weighted sums of the block in progress.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Sums {
     time_s: f64,
     gaps_m_s: [f64; 2],
@@ -99,6 +99,16 @@ struct Sums {
     force_n_s: Vec<f64>,
     flow_kg: Vec<f64>,
     product_kg: Vec<f64>,
+}
+
+/// What [`MachineSensors`] hold of a run so far (the block in progress and the fines), for a
+/// checkpoint file.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SensorsState {
+    block_start_s: f64,
+    removed_at_block_start_kg: [f64; 2],
+    fines_kg: [f64; 2],
+    sums: Sums,
 }
 
 /// The sensors of one machine run.
@@ -158,6 +168,30 @@ impl MachineSensors {
         sensors.removed_at_block_start_kg = sensors.removed_kg(dem);
         sensors.reset_sums();
         Ok(sensors)
+    }
+
+    /// What the sensors hold of the run so far.
+    pub fn state(&self) -> SensorsState {
+        SensorsState {
+            block_start_s: self.block_start_s,
+            removed_at_block_start_kg: self.removed_at_block_start_kg,
+            fines_kg: self.fines_kg,
+            sums: self.sums.clone(),
+        }
+    }
+
+    /// Restores what [`MachineSensors::state`] gave, from sensors of the same layout; a state
+    /// with other profile bins is refused.
+    pub fn set_state(&mut self, state: SensorsState) -> Result<(), String> {
+        let bins = |s: &Sums| (s.force_n_s.len(), s.flow_kg.len(), s.product_kg.len());
+        if bins(&state.sums) != bins(&self.sums) {
+            return Err("the sensors' state is of another machine layout".into());
+        }
+        self.block_start_s = state.block_start_s;
+        self.removed_at_block_start_kg = state.removed_at_block_start_kg;
+        self.fines_kg = state.fines_kg;
+        self.sums = state.sums;
+        Ok(())
     }
 
     /// Body indices of the fixed and the floating roll.

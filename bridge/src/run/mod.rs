@@ -4,8 +4,9 @@
 //! ([`crate::cosim`]) with the MBD unit of `[mbd]` (or `--mbd`). Either may be recorded to MCAP
 //! ([`recording`]). The run ends in a [`RunSummary`], also when it fails part way or is stopped by
 //! a signal ([`interrupt`]): the error is in the summary and the recording is finished up to
-//! there.
+//! there. A run may write [`checkpoint`] files as it goes, and a run may resume from one.
 
+pub mod checkpoint;
 pub mod interrupt;
 pub mod progress;
 pub mod recording;
@@ -13,12 +14,13 @@ pub mod scene_view;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use glam::DVec3;
 use hpgr_dem::{BodyMotion, BodyState, Dem, DemError, Wrench};
 use hpgr_mbd::{CoSimulationUnit, MbdError};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::cosim::{CoSimulation, CosimError, DemBed};
 use crate::machine::steady::{machine_geometry, summarise};
@@ -27,6 +29,7 @@ use crate::record::{LogLevel, RecordError, RunMetadata};
 use crate::report::MACHINE_LAYOUT_JSON_KEY;
 use crate::scene::particle_csv::final_particles_csv;
 use crate::scene::{BuiltScene, MbdChoice};
+use checkpoint::{Checkpoint, CheckpointOptions, Checkpoints, CoupledState, RunStart, RunState};
 use interrupt::{requested_stop, StopSignal};
 use progress::Progress;
 use recording::RunRecording;
@@ -46,6 +49,10 @@ pub struct RunOptions {
     pub out: Option<PathBuf>,
     /// Metadata and attachments of the recording.
     pub metadata: RunMetadata,
+    /// Write checkpoints of the run ([`checkpoint`]).
+    pub checkpoint: Option<CheckpointOptions>,
+    /// Carry on the run of this checkpoint (of the same scene) instead of starting afresh.
+    pub resume: Option<Arc<Checkpoint>>,
 }
 
 /// Why a run stopped early.
@@ -69,6 +76,9 @@ pub enum RunError {
     /// The MBD unit's variables could not be read for the recording.
     #[error("reading the MBD unit's variables: {0}")]
     MbdRead(MbdError),
+    /// A checkpoint could not be written, or the run not resumed from one.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
     /// A signal asked the run to stop ([`interrupt`]).
     #[error("stopped by {} at t = {time_s:.6} s", signal.name())]
     Stopped {
@@ -216,6 +226,11 @@ pub struct RunSummary {
     pub error: Option<String>,
     /// The signal that stopped the run early (`"SIGINT"`, `"SIGTERM"`; `null` if none did).
     pub stopped_by: Option<StopSignal>,
+    /// The simulated time this run was resumed at from a checkpoint, s (`null` if it started
+    /// afresh). The counts, impulses, wall time and machine figures are the whole run's.
+    pub resumed_at_s: Option<f64>,
+    /// The last checkpoint written: its file and simulated time (`null` if none).
+    pub checkpoint: Option<String>,
 }
 
 impl RunSummary {
@@ -227,7 +242,9 @@ impl RunSummary {
 }
 
 /// The wrench impulse over a run, per body.
-struct Impulses {
+/// The run's per-body impulses, ∫ wrench dt, and the time they span.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(crate) struct Impulses {
     per_body: Vec<Wrench>,
     time_s: f64,
 }
@@ -264,17 +281,36 @@ impl Impulses {
 pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> RunSummary {
     let dt = scene.dem.config().dt_s;
     let end_s = options.until_s.unwrap_or(scene.duration_s);
-    let total_steps = ((end_s - scene.dem.time_s()) / dt).round().max(0.0) as u64;
-    let particles_start = scene.dem.particles().len();
-    let steps_start = scene.dem.step_count();
-    let rebuilds_start = scene.dem.rebuild_count();
-    let mut impulses = Impulses::new(scene.dem.bodies().len());
-    let mut progress = Progress::new(options.progress, &scene.dem, total_steps, end_s);
-    let clock = Instant::now();
+    let resume = options.resume.as_deref();
+    // A resumed run's counts, impulses and wall time are the whole run's.
+    let start = resume.map_or_else(|| RunStart::of(&scene.dem), |c| c.start);
+    let (time_now_s, steps_now) = resume.map_or_else(
+        || (scene.dem.time_s(), scene.dem.step_count()),
+        |c| (c.time_s, c.dem_steps),
+    );
+    let wall_before_s = resume.map_or(0.0, |c| c.wall_time_s);
+    let total_steps = ((end_s - time_now_s) / dt).round().max(0.0) as u64;
+    let mut impulses = resume.map_or_else(
+        || Impulses::new(scene.dem.bodies().len()),
+        |c| c.impulses.clone(),
+    );
+    let mut progress = Progress::new(options.progress, time_now_s, steps_now, total_steps, end_s);
+    let mut checkpoints = options
+        .checkpoint
+        .as_ref()
+        .map(|o| Checkpoints::new(o, start, wall_before_s));
 
+    let clock = Instant::now();
     let (coupling, machine, recorded, error) = match scene.coupling.clone() {
         None => {
-            let (recorded, error) = run_dem(scene, end_s, options, &mut impulses, &mut progress);
+            let (recorded, error) = run_dem(
+                scene,
+                end_s,
+                options,
+                &mut impulses,
+                &mut progress,
+                checkpoints.as_mut(),
+            );
             (None, None, recorded, error)
         }
         Some(coupled) => {
@@ -290,6 +326,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
                 options,
                 &mut impulses,
                 &mut progress,
+                checkpoints.as_mut(),
             );
             (
                 outcome.coupling,
@@ -299,7 +336,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
             )
         }
     };
-    let wall_time_s = clock.elapsed().as_secs_f64();
+    let wall_time_s = wall_before_s + clock.elapsed().as_secs_f64();
     progress.finish();
 
     let dem = &scene.dem;
@@ -349,14 +386,14 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         .collect();
     RunSummary {
         scene: scene_name.to_string(),
-        steps: dem.step_count() - steps_start,
+        steps: dem.step_count() - start.steps,
         dt_s: dt,
         simulated_time_s: dem.time_s(),
         wall_time_s,
         threads: options.threads,
-        particles_start,
+        particles_start: start.particles,
         particles_end: dem.particles().len(),
-        rebuilds: dem.rebuild_count() - rebuilds_start,
+        rebuilds: dem.rebuild_count() - start.rebuilds,
         factories,
         outlets,
         bodies,
@@ -379,6 +416,27 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
             _ => None,
         },
         error: error.map(|e| e.to_string()),
+        resumed_at_s: resume.map(|c| c.time_s),
+        checkpoint: checkpoints.and_then(|c| c.written()),
+    }
+}
+
+/// Writes the checkpoint of a run that ended with `result` (when it completed or was stopped
+/// by a signal: a failed run keeps its last periodic checkpoint, from before the failure).
+fn end_checkpoint(
+    result: Result<(), RunError>,
+    write: impl FnOnce() -> Result<(), RunError>,
+) -> Result<(), RunError> {
+    match result {
+        Ok(()) => write(),
+        Err(stopped @ RunError::Stopped { .. }) => {
+            // The stop is what the summary and the exit status must say.
+            if let Err(e) = write() {
+                eprintln!("{e}");
+            }
+            Err(stopped)
+        }
+        Err(e) => Err(e),
     }
 }
 
@@ -424,8 +482,23 @@ fn run_dem(
     options: &RunOptions,
     impulses: &mut Impulses,
     progress: &mut Progress,
+    mut checkpoints: Option<&mut Checkpoints>,
 ) -> (Option<String>, Option<RunError>) {
     let dt = scene.dem.config().dt_s;
+    if let Some(c) = options.resume.as_deref() {
+        let restored = match &c.state {
+            RunState::Dem(state) => scene
+                .dem
+                .set_state(state.as_ref().clone())
+                .map_err(RunError::from),
+            RunState::Coupled(_) => Err(RunError::Checkpoint(
+                "the checkpoint is of a coupled run, the scene is pure DEM".into(),
+            )),
+        };
+        if let Err(e) = restored {
+            return (None, Some(e));
+        }
+    }
     let mut recording = None;
     if let Some(path) = &options.out {
         match RunRecording::create(
@@ -466,9 +539,20 @@ fn run_dem(
                 r.record(dem, &report.wrench, None)?;
             }
             progress.update(dem, "");
+            if let Some(c) = checkpoints.as_mut().filter(|c| c.due()) {
+                c.write(dem, impulses, RunState::Dem(Box::new(dem.get_state())))?;
+            }
             check_stop_request(dem.time_s())?;
         }
     })();
+    let result = end_checkpoint(result, || match checkpoints {
+        Some(c) => c.write(
+            &scene.dem,
+            impulses,
+            RunState::Dem(Box::new(scene.dem.get_state())),
+        ),
+        None => Ok(()),
+    });
     close_recording(recording, scene.dem.time_s(), result.err())
 }
 
@@ -493,6 +577,7 @@ fn run_coupled(
     options: &RunOptions,
     impulses: &mut Impulses,
     progress: &mut Progress,
+    mut checkpoints: Option<&mut Checkpoints>,
 ) -> CoupledOutcome {
     let failed = |error: RunError| CoupledOutcome {
         coupling: None,
@@ -537,6 +622,34 @@ fn run_coupled(
         Ok(s) => s,
         Err(e) => return failed(e.into()),
     };
+    let (mut bed_force_impulse, mut cylinder_impulse, mut interval_sum) = (0.0, 0.0, 0.0);
+    if let Some(c) = options.resume.as_deref() {
+        let RunState::Coupled(state) = &c.state else {
+            return failed(RunError::Checkpoint(
+                "the checkpoint is of a pure-DEM run, the scene is coupled".into(),
+            ));
+        };
+        if let Err(e) = sim
+            .deserialize_state(&state.cosim)
+            .and_then(|s| sim.set_state(&s))
+        {
+            return failed(e.into());
+        }
+        let restored = match (sensors.as_mut(), &state.sensors) {
+            (Some(s), Some(st)) => s.set_state(st.clone()),
+            (None, None) => Ok(()),
+            _ => Err("the checkpoint's machine sensors are not the scene's".into()),
+        };
+        if let Err(e) = restored {
+            return failed(RunError::Checkpoint(e));
+        }
+        blocks.clone_from(&state.blocks);
+        (bed_force_impulse, cylinder_impulse, interval_sum) = (
+            state.bed_force_impulse_n_s,
+            state.cylinder_impulse_n_s,
+            state.interval_sum_s,
+        );
+    }
     let mut recording = None;
     let mut error = None;
     if let Some(path) = &options.out {
@@ -567,7 +680,6 @@ fn run_coupled(
             error.get_or_insert(e);
         }
     }
-    let (mut bed_force_impulse, mut cylinder_impulse, mut interval_sum) = (0.0, 0.0, 0.0);
     let loop_clock = Instant::now();
     if error.is_none() {
         let result = (|| -> Result<(), RunError> {
@@ -612,10 +724,23 @@ fn run_coupled(
                     sim.bed().dem(),
                     &format!(", gap {:.3} mm", 1e3 * (roll.x_m + sim.press().gap_at_x0_m)),
                 );
+                if let Some(c) = checkpoints.as_mut().filter(|c| c.due()) {
+                    let sums = [bed_force_impulse, cylinder_impulse, interval_sum];
+                    let state = coupled_state(&sim, sensors.as_ref(), &blocks, sums)?;
+                    c.write(sim.bed().dem(), impulses, state)?;
+                }
                 check_stop_request(sim.bed().dem().time_s())?;
             }
             Ok(())
         })();
+        let result = end_checkpoint(result, || match checkpoints {
+            Some(c) => {
+                let sums = [bed_force_impulse, cylinder_impulse, interval_sum];
+                let state = coupled_state(&sim, sensors.as_ref(), &blocks, sums)?;
+                c.write(sim.bed().dem(), impulses, state)
+            }
+            None => Ok(()),
+        });
         error = result.err();
     }
     let loop_s = loop_clock.elapsed().as_secs_f64();
@@ -681,6 +806,25 @@ fn run_coupled(
         recorded,
         error,
     }
+}
+
+/// A coupled run's state for a checkpoint: the co-simulation's, the sensors' and the sums
+/// [∫ bed force dt, ∫ cylinder force dt, Σ intervals] (N·s, N·s, s).
+fn coupled_state(
+    sim: &CoSimulation<DemBed>,
+    sensors: Option<&MachineSensors>,
+    blocks: &[SensorBlock],
+    [bed_force_impulse_n_s, cylinder_impulse_n_s, interval_sum_s]: [f64; 3],
+) -> Result<RunState, RunError> {
+    let cosim = sim.serialize_state(&sim.get_state()?)?;
+    Ok(RunState::Coupled(Box::new(CoupledState {
+        cosim,
+        sensors: sensors.map(MachineSensors::state),
+        blocks: blocks.to_vec(),
+        bed_force_impulse_n_s,
+        cylinder_impulse_n_s,
+        interval_sum_s,
+    })))
 }
 
 /// The unit's end gaps [DS, NDS], m (NaN if it cannot say).

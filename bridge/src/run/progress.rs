@@ -26,9 +26,9 @@ struct Lines {
 }
 
 impl Progress {
-    /// Progress of a run of `total_steps` steps from `dem`'s present to `end_s` (s); `show`:
-    /// show it at all.
-    pub fn new(show: bool, dem: &Dem, total_steps: u64, end_s: f64) -> Self {
+    /// Progress of a run of `total_steps` steps from `time_s` (s), the DEM at step `steps`, to
+    /// `end_s` (s); `show`: show it at all.
+    pub fn new(show: bool, time_s: f64, steps: u64, total_steps: u64, end_s: f64) -> Self {
         let bar = if show {
             ProgressBar::new(total_steps)
         } else {
@@ -36,7 +36,7 @@ impl Progress {
         };
         let lines = (show && bar.is_hidden()).then(|| Lines {
             at: Instant::now(),
-            time_s: dem.time_s(),
+            time_s,
         });
         if !bar.is_hidden() {
             bar.set_style(
@@ -50,7 +50,7 @@ impl Progress {
         Self {
             bar,
             lines,
-            steps_start: dem.step_count(),
+            steps_start: steps,
             end_s,
         }
     }

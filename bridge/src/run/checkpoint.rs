@@ -1,0 +1,356 @@
+//! Checkpoint files: the whole state of a run at one simulated time, written as the run goes
+//! (`hpgr run --checkpoint FILE`), from which `hpgr run --resume FILE` carries it on bit for bit,
+//! as LIGGGHTS' restart files do. A run of hours stopped by a signal, a batch system's time
+//! limit or the machine going down then loses at most the time since the last checkpoint.
+//!
+//! A file holds the DEM's state (particles, contact history, factories, outlets, breakage with
+//! its generator), for a coupled run the MBD unit's serialized state (FMI 3.0's
+//! `fmi3SerializeFMUState`) and the master's, the machine sensors' block in progress and
+//! blocks so far, and the run's impulse sums: everything the summary of the whole run needs.
+//! It also holds the scene it was written for, and is refused for any other.
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use hpgr_dem::{Dem, DemState};
+use serde::{Deserialize, Serialize};
+
+use super::{Impulses, RunError};
+use crate::machine::sensors::SensorsState;
+use crate::machine::SensorBlock;
+
+/// The first bytes of every checkpoint file; the last is the format's version.
+const MAGIC: &[u8; 16] = b"hpgr-checkpoint\x01";
+
+/// Wall time between two checkpoints unless `--checkpoint-every-min` says otherwise.
+pub const DEFAULT_INTERVAL: Duration = Duration::from_secs(15 * 60);
+
+/// What a checkpoint was written for: a resumed run must be the same.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    /// The scene as it ran: the file's text with any `--set` applied.
+    pub scene: String,
+    /// Whether it ran as its quick slice (`--quick`).
+    pub quick: bool,
+    /// The MBD unit of a coupled run (as `--mbd` names it); none for a pure-DEM run.
+    pub mbd: Option<String>,
+}
+
+impl RunIdentity {
+    /// Why `other` is not this run, or `None` if it is.
+    pub fn difference(&self, other: &RunIdentity) -> Option<String> {
+        if self.scene != other.scene {
+            let line = self
+                .scene
+                .lines()
+                .zip(other.scene.lines())
+                .position(|(a, b)| a != b)
+                .unwrap_or_else(|| self.scene.lines().count().min(other.scene.lines().count()));
+            return Some(format!(
+                "its scene differs from this one from line {} on (the scene file and any --set \
+                 must be those of the run that wrote it)",
+                line + 1
+            ));
+        }
+        if self.quick != other.quick {
+            let q = |quick: bool| {
+                if quick {
+                    "with --quick"
+                } else {
+                    "without --quick"
+                }
+            };
+            return Some(format!(
+                "it was written by a run {}, this one is {}",
+                q(self.quick),
+                q(other.quick)
+            ));
+        }
+        if self.mbd != other.mbd {
+            let m = |mbd: &Option<String>| mbd.clone().unwrap_or_else(|| "no MBD unit".into());
+            return Some(format!(
+                "it was written with {}, this run has {}",
+                m(&self.mbd),
+                m(&other.mbd)
+            ));
+        }
+        None
+    }
+}
+
+/// Counters at the start of the whole run (before its first checkpoint), so that the summary of
+/// a resumed run covers all of it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunStart {
+    /// Particles at the start.
+    pub particles: usize,
+    /// The DEM's step count at the start.
+    pub steps: u64,
+    /// The DEM's neighbour rebuilds at the start.
+    pub rebuilds: u64,
+}
+
+impl RunStart {
+    /// The counters of `dem` now.
+    pub fn of(dem: &Dem) -> Self {
+        Self {
+            particles: dem.particles().len(),
+            steps: dem.step_count(),
+            rebuilds: dem.rebuild_count(),
+        }
+    }
+}
+
+/// What a coupled run keeps besides the DEM, master and unit.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(crate) struct CoupledState {
+    /// The co-simulation ([`crate::cosim::CoSimulation::serialize_state`]: bed, unit, master).
+    pub cosim: Vec<u8>,
+    /// The machine sensors' block in progress and fines (none without a machine).
+    pub sensors: Option<SensorsState>,
+    /// The sensor blocks so far.
+    pub blocks: Vec<SensorBlock>,
+    /// ∫ bed force dt, N·s.
+    pub bed_force_impulse_n_s: f64,
+    /// ∫ cylinder force dt, N·s.
+    pub cylinder_impulse_n_s: f64,
+    /// Sum of the accepted coupling intervals, s.
+    pub interval_sum_s: f64,
+}
+
+/// The state of the run's solvers.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub(crate) enum RunState {
+    /// A pure-DEM run.
+    Dem(Box<DemState>),
+    /// A coupled run.
+    Coupled(Box<CoupledState>),
+}
+
+/// The whole state of a run at one simulated time.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// The version of hpgr that wrote it.
+    pub hpgr_version: String,
+    /// What it was written for.
+    pub identity: RunIdentity,
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// The DEM's step count.
+    pub dem_steps: u64,
+    /// The whole run's counters at its start.
+    pub start: RunStart,
+    /// Wall time of the stepping so far, all parts of the run together, s.
+    pub wall_time_s: f64,
+    pub(crate) impulses: Impulses,
+    pub(crate) state: RunState,
+}
+
+impl Checkpoint {
+    /// Reads the checkpoint file at `path`; the error names the file and what is wrong.
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let file = File::open(path).map_err(|e| format!("`{}`: {e}", path.display()))?;
+        let mut reader = BufReader::new(file);
+        let mut magic = [0u8; 16];
+        let is_checkpoint = reader.read_exact(&mut magic).is_ok() && magic[..15] == MAGIC[..15];
+        if !is_checkpoint {
+            return Err(format!(
+                "`{}` is not a checkpoint file (written by `hpgr run --checkpoint`)",
+                path.display()
+            ));
+        }
+        if magic[15] != MAGIC[15] {
+            return Err(format!(
+                "`{}` is a checkpoint of format version {}; this hpgr reads version {}",
+                path.display(),
+                magic[15],
+                MAGIC[15]
+            ));
+        }
+        bincode::deserialize_from(reader).map_err(|e| {
+            format!(
+                "`{}` cannot be read as a checkpoint (cut short or damaged?): {e}",
+                path.display()
+            )
+        })
+    }
+
+    /// Writes it to `path`, through a temporary file beside it renamed over `path` at the end,
+    /// so that a file there is always a whole checkpoint.
+    pub fn write(&self, path: &Path) -> Result<(), String> {
+        let partial = partial_path(path);
+        let result = (|| -> std::io::Result<()> {
+            let mut writer = BufWriter::new(File::create(&partial)?);
+            writer.write_all(MAGIC)?;
+            bincode::serialize_into(&mut writer, self).map_err(std::io::Error::other)?;
+            writer
+                .into_inner()
+                .map_err(|e| e.into_error())?
+                .sync_all()?;
+            std::fs::rename(&partial, path)
+        })();
+        result.map_err(|e| {
+            let _ = std::fs::remove_file(&partial);
+            format!("writing the checkpoint `{}`: {e}", path.display())
+        })
+    }
+}
+
+/// The temporary file a checkpoint is written to before it replaces `path`.
+fn partial_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+/// Where and how often a run writes its checkpoints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckpointOptions {
+    /// The checkpoint file (replaced by each new checkpoint).
+    pub path: PathBuf,
+    /// Wall time between two checkpoints.
+    pub interval: Duration,
+    /// What the run is.
+    pub identity: RunIdentity,
+}
+
+/// The checkpoints of one run: when the next is due, and what every one holds.
+pub(crate) struct Checkpoints<'a> {
+    options: &'a CheckpointOptions,
+    start: RunStart,
+    /// Wall time of the run's earlier parts (before the checkpoint it resumed from), s.
+    wall_before_s: f64,
+    clock: Instant,
+    last: Instant,
+    /// Simulated time of the last checkpoint written, s.
+    written_s: Option<f64>,
+}
+
+impl<'a> Checkpoints<'a> {
+    /// The checkpoints of a run that started with `start` and ran `wall_before_s` (s) before
+    /// this process took it on; the first is due an interval from now.
+    pub fn new(options: &'a CheckpointOptions, start: RunStart, wall_before_s: f64) -> Self {
+        Self {
+            options,
+            start,
+            wall_before_s,
+            clock: Instant::now(),
+            last: Instant::now(),
+            written_s: None,
+        }
+    }
+
+    /// Whether the interval since the last checkpoint has passed.
+    pub fn due(&self) -> bool {
+        self.last.elapsed() >= self.options.interval
+    }
+
+    /// Writes the checkpoint of the run with the solvers in `state`, `dem` the run's DEM and
+    /// `impulses` its sums, and starts the next interval.
+    pub fn write(
+        &mut self,
+        dem: &Dem,
+        impulses: &Impulses,
+        state: RunState,
+    ) -> Result<(), RunError> {
+        let checkpoint = Checkpoint {
+            hpgr_version: env!("CARGO_PKG_VERSION").to_string(),
+            identity: self.options.identity.clone(),
+            time_s: dem.time_s(),
+            dem_steps: dem.step_count(),
+            start: self.start,
+            wall_time_s: self.wall_before_s + self.clock.elapsed().as_secs_f64(),
+            impulses: impulses.clone(),
+            state,
+        };
+        checkpoint
+            .write(&self.options.path)
+            .map_err(RunError::Checkpoint)?;
+        self.last = Instant::now();
+        self.written_s = Some(checkpoint.time_s);
+        Ok(())
+    }
+
+    /// The last checkpoint written, for the summary: its file and simulated time.
+    pub fn written(&self) -> Option<String> {
+        self.written_s
+            .map(|t| format!("{} at t = {t:.6} s", self.options.path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn identity() -> RunIdentity {
+        RunIdentity {
+            scene: "[simulation]\nduration_s = 1.0\n".into(),
+            quick: false,
+            mbd: Some("rapier".into()),
+        }
+    }
+
+    #[test]
+    fn a_differing_run_is_named() {
+        let a = identity();
+        assert_eq!(a.difference(&a.clone()), None);
+        let mut b = a.clone();
+        b.scene = "[simulation]\nduration_s = 2.0\n".into();
+        assert!(a.difference(&b).unwrap().contains("from line 2 on"));
+        let mut c = a.clone();
+        c.quick = true;
+        assert!(a.difference(&c).unwrap().contains("without --quick"));
+        let mut d = a.clone();
+        d.mbd = Some("analytic".into());
+        assert!(a.difference(&d).unwrap().contains("rapier"));
+    }
+
+    #[test]
+    fn files_that_are_not_whole_checkpoints_are_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("hpgr-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let not = dir.join("not.ckpt");
+        std::fs::write(&not, "[simulation]\n").unwrap();
+        let e = Checkpoint::read(&not).unwrap_err();
+        assert!(
+            e.contains("not.ckpt") && e.contains("is not a checkpoint"),
+            "{e}"
+        );
+
+        let checkpoint = Checkpoint {
+            hpgr_version: "0".into(),
+            identity: identity(),
+            time_s: 0.25,
+            dem_steps: 7,
+            start: RunStart {
+                particles: 3,
+                steps: 0,
+                rebuilds: 1,
+            },
+            wall_time_s: 1.5,
+            impulses: Impulses::new(2),
+            state: RunState::Dem(Box::default()),
+        };
+        let whole = dir.join("whole.ckpt");
+        checkpoint.write(&whole).unwrap();
+        assert!(!partial_path(&whole).exists());
+        let back = Checkpoint::read(&whole).unwrap();
+        assert_eq!((back.time_s, back.dem_steps), (0.25, 7));
+        assert_eq!(back.identity, identity());
+
+        let bytes = std::fs::read(&whole).unwrap();
+        let cut = dir.join("cut.ckpt");
+        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        let e = Checkpoint::read(&cut).unwrap_err();
+        assert!(e.contains("cut.ckpt") && e.contains("cut short"), "{e}");
+
+        let mut newer = bytes.clone();
+        newer[15] = 9;
+        std::fs::write(&cut, &newer).unwrap();
+        let e = Checkpoint::read(&cut).unwrap_err();
+        assert!(e.contains("format version 9"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

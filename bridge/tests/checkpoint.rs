@@ -1,0 +1,234 @@
+//! `hpgr run --checkpoint` / `--resume`: a run carried on from a checkpoint is the run that was
+//! never interrupted, bit for bit; a checkpoint of another run is refused, saying why.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const PILOT_BREAKAGE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../scenes/pilot-base-breakage.toml"
+);
+const TWO_SPHERES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
+
+/// A fresh folder for one test's files.
+fn test_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hpgr-checkpoint-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// `hpgr run SCENE ARGS… EXTRA…`, which must succeed.
+fn hpgr_run(scene: &str, args: &[&str], extra: &[&str]) -> Output {
+    let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .arg("run")
+        .arg(scene)
+        .args(args)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "hpgr run {scene} {args:?} {extra:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The summary without what differs between two processes doing the same work: wall times,
+/// and where a run resumed and checkpointed.
+fn physics_of(summary: &Value) -> Value {
+    let mut s = summary.clone();
+    let top = s.as_object_mut().unwrap();
+    for key in ["wall_time_s", "resumed_at_s", "checkpoint"] {
+        top.remove(key);
+    }
+    if let Some(c) = top.get_mut("coupling").and_then(Value::as_object_mut) {
+        for key in ["dem_wall_time_s", "bridge_wall_time_s", "bridge_overhead"] {
+            c.remove(key);
+        }
+    }
+    s
+}
+
+/// Runs `scene ARGS` straight to `end_s`, and again to `split_s(straight run's summary)` with a
+/// checkpoint and then from it to `end_s`; the two must end with the same particles (every
+/// digit of the final particles' file) and the same summary, wall times aside.
+fn assert_resumes_bit_for_bit(
+    name: &str,
+    scene: &str,
+    args: &[&str],
+    split_s: impl Fn(&Value) -> f64,
+    end_s: f64,
+) {
+    let dir = test_dir(name);
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let end = format!("{end_s:?}");
+    hpgr_run(
+        scene,
+        args,
+        &[
+            "--until",
+            &end,
+            "--final-particles",
+            &path("straight.csv"),
+            "--summary",
+            &path("straight.json"),
+        ],
+    );
+    let straight = read_json(Path::new(&path("straight.json")));
+    let split_s = split_s(&straight);
+    assert!(
+        split_s > 0.0 && split_s < end_s,
+        "{name}: split at {split_s} s"
+    );
+    let split = format!("{split_s:?}");
+    hpgr_run(
+        scene,
+        args,
+        &["--until", &split, "--checkpoint", &path("split.ckpt")],
+    );
+    let resumed = hpgr_run(
+        scene,
+        args,
+        &[
+            "--until",
+            &end,
+            "--resume",
+            &path("split.ckpt"),
+            "--checkpoint",
+            &path("end.ckpt"),
+            "--final-particles",
+            &path("resumed.csv"),
+            "--summary",
+            &path("resumed.json"),
+        ],
+    );
+    let straight_particles = std::fs::read_to_string(path("straight.csv")).unwrap();
+    assert!(
+        straight_particles == std::fs::read_to_string(path("resumed.csv")).unwrap(),
+        "{name}: the resumed run's particles differ from the straight run's"
+    );
+    let resumed_summary = read_json(Path::new(&path("resumed.json")));
+    assert_eq!(
+        physics_of(&straight),
+        physics_of(&resumed_summary),
+        "{name}: the summaries differ"
+    );
+    let resumed_at = resumed_summary["resumed_at_s"].as_f64().unwrap();
+    assert!(
+        (resumed_at - split_s).abs() < 1e-6,
+        "{name}: resumed at {resumed_at} s, not {split_s}"
+    );
+    assert!(
+        resumed_summary["checkpoint"]
+            .as_str()
+            .unwrap()
+            .contains("end.ckpt"),
+        "{}",
+        resumed_summary["checkpoint"]
+    );
+    assert!(
+        straight_particles.lines().count() > 20,
+        "{name}: too few particles for a test"
+    );
+    drop(resumed);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Two glass spheres meeting at 40 m/s break into fragments within a millisecond; the run is
+/// split 8 ms in, with the fragments flying, damaged and shrunk ones growing back. Pure DEM:
+/// the checkpoint holds the particles, the contact history with the fragments' offsets, the
+/// breakage generator and ledger.
+#[test]
+fn a_breaking_pure_dem_run_resumes_bit_for_bit() {
+    let args = [
+        "--threads",
+        "1",
+        "--set",
+        "breakage.material=glass",
+        "--set",
+        "breakage.e_inf_j_per_kg=20",
+        "--set",
+        "particles[0].velocity_m_per_s=[20, 0, 0]",
+        "--set",
+        "particles[1].velocity_m_per_s=[-20, 0, 0]",
+    ];
+    // The split where an interval of the straight run ends (they are the scene's 200 steps of
+    // its dt), as a run's last interval ends at its --until.
+    let split_s = |straight: &Value| 600.0 * straight["dt_s"].as_f64().unwrap();
+    assert_resumes_bit_for_bit("two-spheres", TWO_SPHERES, &args, split_s, 0.02);
+}
+
+/// A coupled machine run with breakage (the pilot's quick slice, narrowed to 12 mm, its
+/// floating roll released at 0.02 s onto its stop): the checkpoint holds the DEM, the rapier
+/// unit's serialized world, the master, the sensors' block in progress and blocks so far.
+#[test]
+fn a_coupled_machine_run_resumes_bit_for_bit() {
+    let args = [
+        "--quick",
+        "--threads",
+        "1",
+        "--set",
+        "machine.quick.slice_width_mm=12",
+        "--set",
+        "machine.press.release_s=0.02",
+    ];
+    // The split where a coupling step of the straight run ends: H is fixed from the release
+    // on (the step before the release ends at it), as a run's last step ends at its --until.
+    let split_s = |straight: &Value| {
+        let dt_s = straight["dt_s"].as_f64().unwrap();
+        let h_steps = (straight["coupling"]["mean_interval_s"].as_f64().unwrap() / dt_s).round();
+        ((0.02 / dt_s).round() + 300.0 * h_steps) * dt_s
+    };
+    assert_resumes_bit_for_bit("pilot", PILOT_BREAKAGE, &args, split_s, 0.1);
+}
+
+/// A checkpoint is refused, before anything runs, for another scene (a --set changed), for a
+/// time past --until, and when the file is not a checkpoint; each error names the file.
+#[test]
+fn a_checkpoint_of_another_run_is_refused() {
+    let dir = test_dir("refused");
+    let checkpoint = dir.join("c.ckpt");
+    let c = checkpoint.to_str().unwrap();
+    hpgr_run(TWO_SPHERES, &["--until", "0.004", "--checkpoint", c], &[]);
+    let refused = |args: &[&str]| {
+        let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .arg("run")
+            .arg(TWO_SPHERES)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!output.status.success(), "{args:?} was not refused");
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let e = refused(&["--resume", c, "--set", "simulation.duration_s=0.03"]);
+    assert!(
+        e.contains("c.ckpt") && e.contains("is not a checkpoint of this run") && e.contains("line"),
+        "{e}"
+    );
+    let e = refused(&["--resume", c, "--until", "0.001"]);
+    assert!(
+        e.contains("--until 0.001 s is before the checkpoint"),
+        "{e}"
+    );
+    let e = refused(&["--resume", TWO_SPHERES]);
+    assert!(
+        e.contains("two-spheres.toml") && e.contains("is not a checkpoint file"),
+        "{e}"
+    );
+    let e = refused(&["--checkpoint-every-min", "5"]);
+    assert!(
+        e.contains("--checkpoint-every-min needs --checkpoint"),
+        "{e}"
+    );
+    let e = refused(&["--checkpoint", c, "--checkpoint-every-min=-1"]);
+    assert!(e.contains("--checkpoint-every-min must be"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
