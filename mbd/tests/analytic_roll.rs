@@ -474,3 +474,9 @@ fn free_spin_follows_bed_torque_and_bearing_friction() {
     assert_eq!(get(&driven, vr::SPIN_RATE_RAD_PER_S), 1.0);
     assert!((get(&driven, vr::SPIN_ANGLE_RAD) - 0.5).abs() <= 1e-12);
 }
+
+/// The serialized state (checkpoints) continues bit for bit in a fresh unit.
+#[test]
+fn serialized_state_continues_in_a_fresh_unit() {
+    common::serialized_state_continues_in_a_fresh_unit::<Rk4Integrator>();
+}

@@ -168,6 +168,12 @@ fn process_unit_matches_in_process_bit_for_bit() {
     let t_snapshot_s = t_s;
     let snap_local = l.get_state().unwrap();
     let snap_remote = r.get_state().unwrap();
+    // Its snapshots stay on the server: the process unit cannot make checkpoint bytes of them.
+    let serialized = r.serialize_state(&snap_remote);
+    assert!(
+        matches!(serialized, Err(MbdError::CannotSerializeState { .. })),
+        "{serialized:?}"
+    );
     let at_snapshot = same_values(l, r, "at the snapshot");
     // A snapshot dropped at once: its handle is freed on the server with the next request,
     // and must not disturb the one kept.

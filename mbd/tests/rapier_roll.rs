@@ -616,3 +616,9 @@ fn non_finite_step_is_an_error_and_changes_nothing() {
     assert_eq!(u.do_step(h, h).unwrap(), StepOutcome::Ok);
     assert!(get(&u, vr::X_M) > before[0]);
 }
+
+/// The serialized state (checkpoints) continues bit for bit in a fresh unit.
+#[test]
+fn serialized_state_continues_in_a_fresh_unit() {
+    common::serialized_state_continues_in_a_fresh_unit::<RapierIntegrator>();
+}

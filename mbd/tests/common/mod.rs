@@ -29,3 +29,64 @@ pub fn get(u: &impl CoSimulationUnit, r: u32) -> f64 {
 pub fn set(u: &mut impl CoSimulationUnit, r: u32, value: f64) {
     u.set_real(&[r], &[value]).unwrap();
 }
+
+/// A unit of model `I`, stepped with the roll moving on its bed and against its end stop, is
+/// serialized (`serialize_state`) and read back into a fresh unit of the same model
+/// (`deserialize_state`, `set_state`): the fresh unit's next 40 steps give the original's outputs
+/// bit for bit. Bytes that are not a state of the model are refused with
+/// `MbdError::SerializedState`.
+pub fn serialized_state_continues_in_a_fresh_unit<I: RollIntegrator>() {
+    use hpgr_mbd::analytic::vr;
+    use hpgr_mbd::MbdError;
+    let mut u = stepping::<I>(&[(vr::X_INITIAL_M, 0.0005), (vr::SPIN_DRIVEN, 0.0)]);
+    u.set_real(
+        &[
+            vr::BED_FORCE_X_N,
+            vr::BED_MOMENT_Z_N_M,
+            vr::CYLINDER_FORCE_DS_N,
+            vr::CYLINDER_FORCE_NDS_N,
+        ],
+        &[0.9e6, 1.3e3, 0.6e6, 0.5e6],
+    )
+    .unwrap();
+    let h = 1e-4;
+    let mut t = 0.0;
+    for _ in 0..30 {
+        u.do_step(t, h).unwrap();
+        t += h;
+    }
+    let bytes = u.serialize_state(&u.get_state().unwrap()).unwrap();
+    let outputs = [vr::X_M, vr::V_X_M_PER_S, vr::PSI_RAD, vr::STOP_FORCE_N];
+    let run = |u: &mut RollUnit<I>| {
+        let mut out = Vec::new();
+        let mut t = t;
+        for i in 0..40 {
+            set(u, vr::BED_FORCE_X_N, 0.9e6 + 1e3 * i as f64);
+            u.do_step(t, h).unwrap();
+            t += h;
+            let mut v = [0.0; 4];
+            u.get_real(&outputs, &mut v).unwrap();
+            out.extend(v.map(f64::to_bits));
+        }
+        out
+    };
+    let first = run(&mut u);
+    let mut fresh = stepping::<I>(&[]);
+    let state = fresh.deserialize_state(&bytes).unwrap();
+    fresh.set_state(&state).unwrap();
+    assert_eq!(
+        get(&fresh, vr::BED_FORCE_X_N),
+        0.9e6,
+        "the inputs come back too"
+    );
+    assert_eq!(first, run(&mut fresh));
+    assert!(
+        first.chunks(4).any(|o| f64::from_bits(o[3]) > 0.0),
+        "the run reaches the end stop"
+    );
+    let cut = fresh.deserialize_state(&bytes[..bytes.len() / 2]);
+    assert!(
+        matches!(cut, Err(MbdError::SerializedState { .. })),
+        "{cut:?}"
+    );
+}
