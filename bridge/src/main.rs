@@ -417,23 +417,37 @@ fn checkpoints_of(
     scene_text: &str,
     mbd: Option<MbdChoice>,
 ) -> Result<(Option<CheckpointOptions>, Option<Checkpoint>)> {
-    if let Some(m) = flags.checkpoint_every_min {
-        if !(m.is_finite() && m >= 0.0) {
-            bail!("--checkpoint-every-min must be a number of minutes ≥ 0, got {m}");
+    let interval = match flags.checkpoint_every_min {
+        None => DEFAULT_INTERVAL,
+        Some(m) => {
+            if flags.checkpoint.is_none() && flags.resume.is_none() {
+                bail!("--checkpoint-every-min needs --checkpoint FILE (or --resume FILE)");
+            }
+            match Duration::try_from_secs_f64(60.0 * m) {
+                Ok(d) if m > 0.0 => d,
+                _ => bail!("--checkpoint-every-min must be a number of minutes > 0, got {m}"),
+            }
         }
-        if flags.checkpoint.is_none() && flags.resume.is_none() {
-            bail!("--checkpoint-every-min needs --checkpoint FILE (or --resume FILE)");
-        }
-    }
+    };
     // A resumed run goes on writing its checkpoints where they were, unless told otherwise.
     let Some(path) = flags.checkpoint.clone().or_else(|| flags.resume.clone()) else {
         return Ok((None, None));
     };
     let unit = scene.coupling.as_ref().map(|c| mbd.unwrap_or(c.mbd));
-    if let Some(MbdChoice::Process(_)) = unit {
+    if let Some(u @ MbdChoice::Process(_)) = unit {
+        let flag = if flags.resume.is_some() {
+            "--resume"
+        } else {
+            "--checkpoint"
+        };
+        let from = if mbd.is_some() {
+            "--mbd"
+        } else {
+            "the scene's [mbd] model"
+        };
         bail!(
-            "--checkpoint and --resume need an in-process MBD unit (--mbd rapier or analytic): \
-             the `process` unit cannot serialize its state"
+            "{flag}: the MBD unit `{u}` (from {from}) cannot serialize its state; checkpoints \
+             need an in-process unit (--mbd rapier or analytic)"
         );
     }
     let identity = RunIdentity {
@@ -461,9 +475,6 @@ fn checkpoints_of(
             Some(c)
         }
     };
-    let interval = flags
-        .checkpoint_every_min
-        .map_or(DEFAULT_INTERVAL, |m| Duration::from_secs_f64(60.0 * m));
     let options = CheckpointOptions {
         path,
         interval,

@@ -210,7 +210,9 @@ fn a_checkpoint_of_another_run_is_refused() {
     };
     let e = refused(&["--resume", c, "--set", "simulation.duration_s=0.03"]);
     assert!(
-        e.contains("c.ckpt") && e.contains("is not a checkpoint of this run") && e.contains("line"),
+        e.contains("c.ckpt")
+            && e.contains("is not a checkpoint of this run")
+            && e.contains("`duration_s = 0.03` here"),
         "{e}"
     );
     let e = refused(&["--resume", c, "--until", "0.001"]);
@@ -228,7 +230,9 @@ fn a_checkpoint_of_another_run_is_refused() {
         e.contains("--checkpoint-every-min needs --checkpoint"),
         "{e}"
     );
-    let e = refused(&["--checkpoint", c, "--checkpoint-every-min=-1"]);
-    assert!(e.contains("--checkpoint-every-min must be"), "{e}");
+    for bad in ["-1", "0", "1e300"] {
+        let e = refused(&["--checkpoint", c, &format!("--checkpoint-every-min={bad}")]);
+        assert!(e.contains("--checkpoint-every-min must be"), "{bad}: {e}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -401,7 +401,12 @@ fn a_run_stopped_by_sigint_keeps_what_it_did() {
     );
     // The checkpoint is the stopped run's, to resume it (bridge/tests/checkpoint.rs).
     let saved = hpgr_bridge::run::checkpoint::Checkpoint::read(&checkpoint).unwrap();
-    assert_eq!(saved.time_s, t, "checkpoint at {} s", saved.time_s);
+    // The summary's JSON number is parsed back to within an ulp.
+    assert!(
+        (saved.time_s - t).abs() <= 1e-12 * t,
+        "checkpoint at {} s, stopped at {t} s",
+        saved.time_s
+    );
     assert!(
         summary["checkpoint"]
             .as_str()
@@ -445,5 +450,82 @@ fn a_pure_dem_run_ignores_an_ignored_sigint_and_stops_on_sigterm() {
     assert!(t > 0.0 && t < 1e4, "stopped at {t} s");
     let info = hpgr_bridge::record::info(&dir.join("stopped.mcap")).unwrap();
     assert!(info.finished, "the recording is finished");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The checkpoint of a run stopped by Ctrl-C carries it on bit for bit: the stopped run
+/// resumed to a later time ends as the run never stopped does, in its particles and its
+/// machine, breakage and body figures (a coupled machine run with breakage: the pilot's quick
+/// slice narrowed to 12 mm, its roll released at 0.02 s; bridge/tests/checkpoint.rs has more).
+#[test]
+fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/pilot-base-breakage.toml"
+    );
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-resume-{}", std::process::id()));
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let scene_args = [
+        scene,
+        "--quick",
+        "--threads",
+        "1",
+        "--set",
+        "machine.quick.slice_width_mm=12",
+        "--set",
+        "machine.press.release_s=0.02",
+    ];
+    let stopped_checkpoint = path("stopped.ckpt");
+    let mut args = vec!["run"];
+    args.extend(scene_args);
+    args.extend(["--until", "0.3", "--checkpoint", &stopped_checkpoint]);
+    let run = StoppableRun::start(dir.clone(), &args, false);
+    run.signal(libc::SIGINT);
+    let stopped = run.finish();
+    assert_eq!(
+        stopped.status.signal(),
+        Some(libc::SIGINT),
+        "{}",
+        stopped.stderr
+    );
+    let t_stop = stopped.summary["simulated_time_s"].as_f64().unwrap();
+    assert!(t_stop > 0.0 && t_stop < 0.3, "stopped at {t_stop} s");
+    let end = format!("{:?}", t_stop + 0.02);
+    let run_to_end = |extra: &[&str], name: &str| {
+        let (particles, summary) = (path(&format!("{name}.csv")), path(&format!("{name}.json")));
+        let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .arg("run")
+            .args(scene_args)
+            .args(["--until", &end, "--final-particles", &particles])
+            .args(["--summary", &summary])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{name}: {output:?}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        (std::fs::read_to_string(&particles).unwrap(), summary)
+    };
+    let (straight_particles, straight) = run_to_end(&[], "straight");
+    let end_checkpoint = path("end.ckpt");
+    let resume = [
+        "--resume",
+        &stopped_checkpoint,
+        "--checkpoint",
+        &end_checkpoint,
+    ];
+    let (resumed_particles, resumed) = run_to_end(&resume, "resumed");
+    assert!(
+        straight_particles == resumed_particles,
+        "the particles differ"
+    );
+    for key in ["steps", "particles_end", "bodies", "machine", "breakage"] {
+        assert_eq!(straight[key], resumed[key], "{key}");
+    }
+    assert_eq!(
+        straight["coupling"]["final_x_m"],
+        resumed["coupling"]["final_x_m"]
+    );
+    assert_eq!(resumed["resumed_at_s"], t_stop);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -914,17 +914,18 @@ impl<I: RollIntegrator> CoSimulationUnit for RollUnit<I> {
 
     fn serialize_state(&self, state: &UnitState) -> Result<Vec<u8>, MbdError> {
         let core: &Core<I> = state.data(I::MODEL_NAME)?;
-        bincode::serialize(core).map_err(|e| MbdError::SerializedState {
+        crate::state_bytes::to_bytes(core).map_err(|problem| MbdError::SerializedState {
             model: I::MODEL_NAME.to_string(),
-            problem: e.to_string(),
+            problem,
         })
     }
 
     fn deserialize_state(&self, bytes: &[u8]) -> Result<UnitState, MbdError> {
-        let core: Core<I> = bincode::deserialize(bytes).map_err(|e| MbdError::SerializedState {
-            model: I::MODEL_NAME.to_string(),
-            problem: e.to_string(),
-        })?;
+        let core: Core<I> =
+            crate::state_bytes::from_bytes(bytes).map_err(|problem| MbdError::SerializedState {
+                model: I::MODEL_NAME.to_string(),
+                problem,
+            })?;
         Ok(UnitState::new(I::MODEL_NAME, core))
     }
 

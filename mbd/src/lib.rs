@@ -28,6 +28,7 @@ pub mod floating_roll;
 pub mod models;
 pub mod process;
 pub mod rapier;
+pub mod state_bytes;
 
 pub use analytic::AnalyticRoll;
 pub use contract::{

@@ -7,6 +7,7 @@ use std::any::Any;
 
 use hpgr_dem::Wrench;
 use hpgr_mbd::floating_roll::RollState;
+use hpgr_mbd::state_bytes;
 
 use super::CosimError;
 
@@ -79,9 +80,9 @@ pub trait Bed: Send {
     fn deserialize_state(&self, bytes: &[u8]) -> Result<BedState, CosimError>;
 }
 
-/// `value` in the checkpoints' encoding (bincode: every bit of every number kept).
+/// `value` as bytes ([`hpgr_mbd::state_bytes`], the encoding of every serialized state).
 pub(crate) fn encode<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, CosimError> {
-    bincode::serialize(value).map_err(|e| CosimError::State(format!("serializing: {e}")))
+    state_bytes::to_bytes(value).map_err(|e| CosimError::State(format!("serializing: {e}")))
 }
 
 /// The `T` that [`encode`] turned into `bytes`; `what` names it in the error.
@@ -89,7 +90,7 @@ pub(crate) fn decode<T: serde::de::DeserializeOwned>(
     bytes: &[u8],
     what: &str,
 ) -> Result<T, CosimError> {
-    bincode::deserialize(bytes)
+    state_bytes::from_bytes(bytes)
         .map_err(|e| CosimError::State(format!("the serialized {what} state cannot be read: {e}")))
 }
 

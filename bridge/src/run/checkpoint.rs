@@ -10,18 +10,21 @@
 //! It also holds the scene it was written for, and is refused for any other.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use hpgr_dem::{Dem, DemState};
+use hpgr_mbd::state_bytes;
 use serde::{Deserialize, Serialize};
 
 use super::{Impulses, RunError};
 use crate::machine::sensors::SensorsState;
 use crate::machine::SensorBlock;
 
-/// The first bytes of every checkpoint file; the last is the format's version.
+/// The first bytes of every checkpoint file; the last is the format's version. The body is not
+/// self-describing ([`state_bytes`]): raise the version with any change to the state types it
+/// holds (the solvers', the master's, the sensors', this module's).
 const MAGIC: &[u8; 16] = b"hpgr-checkpoint\x01";
 
 /// Wall time between two checkpoints unless `--checkpoint-every-min` says otherwise.
@@ -39,19 +42,25 @@ pub struct RunIdentity {
 }
 
 impl RunIdentity {
-    /// Why `other` is not this run, or `None` if it is.
+    /// Why `other` (this run) is not the run this identity is of, or `None` if it is.
     pub fn difference(&self, other: &RunIdentity) -> Option<String> {
-        if self.scene != other.scene {
-            let line = self
-                .scene
-                .lines()
-                .zip(other.scene.lines())
-                .position(|(a, b)| a != b)
-                .unwrap_or_else(|| self.scene.lines().count().min(other.scene.lines().count()));
+        // The scenes as they ran (the files' text, or with --set the TOML written again),
+        // compared as TOML: comments and layout aside.
+        let (mine, theirs) = (normalized_toml(&self.scene), normalized_toml(&other.scene));
+        if mine != theirs {
+            let (mine, theirs): (Vec<&str>, Vec<&str>) =
+                (mine.lines().collect(), theirs.lines().collect());
+            let k = (0..mine.len().max(theirs.len()))
+                .find(|&k| mine.get(k) != theirs.get(k))
+                .unwrap_or(0);
+            let line = |l: Option<&&str>| l.map_or("(none)".into(), |l| format!("`{l}`"));
             return Some(format!(
-                "its scene differs from this one from line {} on (the scene file and any --set \
-                 must be those of the run that wrote it)",
-                line + 1
+                "its scene differs from this one at line {} of the scene written as TOML: {} \
+                 there, {} here. The scene file and every --set must be those of the run that \
+                 wrote it",
+                k + 1,
+                line(mine.get(k)),
+                line(theirs.get(k))
             ));
         }
         if self.quick != other.quick {
@@ -78,6 +87,14 @@ impl RunIdentity {
         }
         None
     }
+}
+
+/// `text` written again from its TOML table (in its keys' order), or as it is if it is not TOML.
+fn normalized_toml(text: &str) -> String {
+    text.parse::<toml::Table>()
+        .ok()
+        .and_then(|t| toml::to_string(&t).ok())
+        .unwrap_or_else(|| text.to_string())
 }
 
 /// Counters at the start of the whole run (before its first checkpoint), so that the summary of
@@ -132,6 +149,9 @@ pub(crate) enum RunState {
 /// The whole state of a run at one simulated time.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint {
+    /// The file it was read from (empty for one not read from a file).
+    #[serde(skip)]
+    pub path: PathBuf,
     /// The version of hpgr that wrote it.
     pub hpgr_version: String,
     /// What it was written for.
@@ -151,45 +171,52 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Reads the checkpoint file at `path`; the error names the file and what is wrong.
     pub fn read(path: &Path) -> Result<Self, String> {
-        let file = File::open(path).map_err(|e| format!("`{}`: {e}", path.display()))?;
-        let mut reader = BufReader::new(file);
-        let mut magic = [0u8; 16];
-        let is_checkpoint = reader.read_exact(&mut magic).is_ok() && magic[..15] == MAGIC[..15];
-        if !is_checkpoint {
+        let bytes = std::fs::read(path).map_err(|e| format!("`{}`: {e}", path.display()))?;
+        if bytes.len() < MAGIC.len() || bytes[..15] != MAGIC[..15] {
             return Err(format!(
                 "`{}` is not a checkpoint file (written by `hpgr run --checkpoint`)",
                 path.display()
             ));
         }
-        if magic[15] != MAGIC[15] {
+        if bytes[15] != MAGIC[15] {
             return Err(format!(
                 "`{}` is a checkpoint of format version {}; this hpgr reads version {}",
                 path.display(),
-                magic[15],
+                bytes[15],
                 MAGIC[15]
             ));
         }
-        bincode::deserialize_from(reader).map_err(|e| {
-            format!(
-                "`{}` cannot be read as a checkpoint (cut short or damaged?): {e}",
-                path.display()
-            )
-        })
+        let mut checkpoint: Checkpoint =
+            state_bytes::from_bytes(&bytes[MAGIC.len()..]).map_err(|e| {
+                format!(
+                    "`{}` cannot be read as a checkpoint of this hpgr (cut short, damaged, or \
+                     written by a build whose state differs; resume with the binary that wrote \
+                     it): {e}",
+                    path.display()
+                )
+            })?;
+        checkpoint.path = path.to_path_buf();
+        Ok(checkpoint)
     }
 
-    /// Writes it to `path`, through a temporary file beside it renamed over `path` at the end,
-    /// so that a file there is always a whole checkpoint.
+    /// Writes it to `path`: to a temporary file beside it (its name ends in `.partial-PID`),
+    /// flushed to the disk and renamed over `path`, so that the file at `path` is always a
+    /// whole checkpoint, the last one written or the one before.
     pub fn write(&self, path: &Path) -> Result<(), String> {
         let partial = partial_path(path);
-        let result = (|| -> std::io::Result<()> {
-            let mut writer = BufWriter::new(File::create(&partial)?);
-            writer.write_all(MAGIC)?;
-            bincode::serialize_into(&mut writer, self).map_err(std::io::Error::other)?;
-            writer
-                .into_inner()
-                .map_err(|e| e.into_error())?
-                .sync_all()?;
-            std::fs::rename(&partial, path)
+        let result = (|| -> Result<(), String> {
+            let file = File::create(&partial).map_err(|e| e.to_string())?;
+            let mut writer = BufWriter::new(file);
+            writer.write_all(MAGIC).map_err(|e| e.to_string())?;
+            state_bytes::write_to(&mut writer, self)?;
+            let file = writer.into_inner().map_err(|e| e.error().to_string())?;
+            file.sync_all().map_err(|e| e.to_string())?;
+            std::fs::rename(&partial, path).map_err(|e| e.to_string())?;
+            // The rename is durable once the folder is.
+            let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
+            File::open(folder.unwrap_or(Path::new(".")))
+                .and_then(|f| f.sync_all())
+                .map_err(|e| e.to_string())
         })();
         result.map_err(|e| {
             let _ = std::fs::remove_file(&partial);
@@ -198,10 +225,11 @@ impl Checkpoint {
     }
 }
 
-/// The temporary file a checkpoint is written to before it replaces `path`.
+/// The temporary file a checkpoint is written to before it replaces `path`: one per process,
+/// so that two runs given the same file do not write into each other's.
 fn partial_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
+    name.push(format!(".partial-{}", std::process::id()));
     path.with_file_name(name)
 }
 
@@ -247,6 +275,33 @@ impl<'a> Checkpoints<'a> {
         self.last.elapsed() >= self.options.interval
     }
 
+    /// Whether the last checkpoint written is of `dem`'s present (nothing has run since).
+    pub fn is_written_at(&self, dem: &Dem) -> bool {
+        self.written_s == Some(dem.time_s())
+    }
+
+    /// Writes the periodic checkpoint: `state` is the solvers' (from `state_of`, called only
+    /// now), `dem` the run's DEM and `impulses` its sums. A failure (a full disk) does not stop
+    /// the run: it is reported on stderr, and the next interval tries again.
+    pub fn write_due(
+        &mut self,
+        dem: &Dem,
+        impulses: &Impulses,
+        state_of: impl FnOnce() -> Result<RunState, RunError>,
+    ) {
+        if let Err(e) = state_of().and_then(|state| self.write(dem, impulses, state)) {
+            let last = self
+                .written_s
+                .map_or("none yet".into(), |t| format!("t = {t:.6} s"));
+            eprintln!(
+                "warning: no checkpoint at t = {:.6} s ({e}); the run goes on, its last \
+                 checkpoint is {last}",
+                dem.time_s()
+            );
+            self.last = Instant::now();
+        }
+    }
+
     /// Writes the checkpoint of the run with the solvers in `state`, `dem` the run's DEM and
     /// `impulses` its sums, and starts the next interval.
     pub fn write(
@@ -256,6 +311,7 @@ impl<'a> Checkpoints<'a> {
         state: RunState,
     ) -> Result<(), RunError> {
         let checkpoint = Checkpoint {
+            path: PathBuf::new(),
             hpgr_version: env!("CARGO_PKG_VERSION").to_string(),
             identity: self.options.identity.clone(),
             time_s: dem.time_s(),
@@ -265,9 +321,11 @@ impl<'a> Checkpoints<'a> {
             impulses: impulses.clone(),
             state,
         };
-        checkpoint
-            .write(&self.options.path)
-            .map_err(RunError::Checkpoint)?;
+        checkpoint.write(&self.options.path).map_err(|e| {
+            RunError::Checkpoint(format!(
+                "--checkpoint: {e} (the run's last checkpoint is kept)"
+            ))
+        })?;
         self.last = Instant::now();
         self.written_s = Some(checkpoint.time_s);
         Ok(())
@@ -296,9 +354,20 @@ mod tests {
     fn a_differing_run_is_named() {
         let a = identity();
         assert_eq!(a.difference(&a.clone()), None);
+        let mut comments = a.clone();
+        comments.scene = "# the same scene\n[simulation]\nduration_s = 1.0 # s\n".into();
+        assert_eq!(
+            a.difference(&comments),
+            None,
+            "comments and layout do not count"
+        );
         let mut b = a.clone();
         b.scene = "[simulation]\nduration_s = 2.0\n".into();
-        assert!(a.difference(&b).unwrap().contains("from line 2 on"));
+        let why = a.difference(&b).unwrap();
+        assert!(
+            why.contains("at line 2") && why.contains("`duration_s = 1.0` there"),
+            "{why}"
+        );
         let mut c = a.clone();
         c.quick = true;
         assert!(a.difference(&c).unwrap().contains("without --quick"));
@@ -320,6 +389,7 @@ mod tests {
         );
 
         let checkpoint = Checkpoint {
+            path: PathBuf::new(),
             hpgr_version: "0".into(),
             identity: identity(),
             time_s: 0.25,
@@ -338,6 +408,7 @@ mod tests {
         assert!(!partial_path(&whole).exists());
         let back = Checkpoint::read(&whole).unwrap();
         assert_eq!((back.time_s, back.dem_steps), (0.25, 7));
+        assert_eq!(back.path, whole);
         assert_eq!(back.identity, identity());
 
         let bytes = std::fs::read(&whole).unwrap();

@@ -76,16 +76,23 @@ pub enum RunError {
     /// The MBD unit's variables could not be read for the recording.
     #[error("reading the MBD unit's variables: {0}")]
     MbdRead(MbdError),
-    /// A checkpoint could not be written, or the run not resumed from one.
-    #[error("checkpoint: {0}")]
+    /// A checkpoint could not be written, or the run not resumed from one (the message names
+    /// the flag and the file).
+    #[error("{0}")]
     Checkpoint(String),
     /// A signal asked the run to stop ([`interrupt`]).
-    #[error("stopped by {} at t = {time_s:.6} s", signal.name())]
+    #[error(
+        "stopped by {} at t = {time_s:.6} s{}",
+        signal.name(),
+        checkpoint_failure.as_ref().map_or(String::new(), |e| format!("; {e}"))
+    )]
     Stopped {
         /// The signal.
         signal: StopSignal,
         /// Simulated time when the run stopped, s.
         time_s: f64,
+        /// Why the checkpoint of the stop could not be written, if it could not.
+        checkpoint_failure: Option<String>,
     },
 }
 
@@ -93,7 +100,11 @@ pub enum RunError {
 /// simulated time now, s.
 fn check_stop_request(time_s: f64) -> Result<(), RunError> {
     match requested_stop() {
-        Some(signal) => Err(RunError::Stopped { signal, time_s }),
+        Some(signal) => Err(RunError::Stopped {
+            signal,
+            time_s,
+            checkpoint_failure: None,
+        }),
         None => Ok(()),
     }
 }
@@ -241,7 +252,6 @@ impl RunSummary {
     }
 }
 
-/// The wrench impulse over a run, per body.
 /// The run's per-body impulses, ∫ wrench dt, and the time they span.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub(crate) struct Impulses {
@@ -283,12 +293,12 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
     let end_s = options.until_s.unwrap_or(scene.duration_s);
     let resume = options.resume.as_deref();
     // A resumed run's counts, impulses and wall time are the whole run's.
-    let start = resume.map_or_else(|| RunStart::of(&scene.dem), |c| c.start);
+    let mut start = resume.map_or_else(|| RunStart::of(&scene.dem), |c| c.start);
     let (time_now_s, steps_now) = resume.map_or_else(
         || (scene.dem.time_s(), scene.dem.step_count()),
         |c| (c.time_s, c.dem_steps),
     );
-    let wall_before_s = resume.map_or(0.0, |c| c.wall_time_s);
+    let mut wall_before_s = resume.map_or(0.0, |c| c.wall_time_s);
     let total_steps = ((end_s - time_now_s) / dt).round().max(0.0) as u64;
     let mut impulses = resume.map_or_else(
         || Impulses::new(scene.dem.bodies().len()),
@@ -301,9 +311,9 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         .map(|o| Checkpoints::new(o, start, wall_before_s));
 
     let clock = Instant::now();
-    let (coupling, machine, recorded, error) = match scene.coupling.clone() {
+    let (coupling, machine, recorded, error, resumed) = match scene.coupling.clone() {
         None => {
-            let (recorded, error) = run_dem(
+            let (recorded, error, resumed) = run_dem(
                 scene,
                 end_s,
                 options,
@@ -311,7 +321,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
                 &mut progress,
                 checkpoints.as_mut(),
             );
-            (None, None, recorded, error)
+            (None, None, recorded, error, resumed)
         }
         Some(coupled) => {
             let mbd = options.mbd.unwrap_or(coupled.mbd);
@@ -333,9 +343,16 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
                 outcome.machine,
                 outcome.recorded,
                 outcome.error,
+                outcome.resumed,
             )
         }
     };
+    if resume.is_some() && !resumed {
+        // The checkpoint could not be restored: nothing ran, from the scene's start.
+        start = RunStart::of(&scene.dem);
+        impulses = Impulses::new(scene.dem.bodies().len());
+        wall_before_s = 0.0;
+    }
     let wall_time_s = wall_before_s + clock.elapsed().as_secs_f64();
     progress.finish();
 
@@ -416,7 +433,7 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
             _ => None,
         },
         error: error.map(|e| e.to_string()),
-        resumed_at_s: resume.map(|c| c.time_s),
+        resumed_at_s: resume.filter(|_| resumed).map(|c| c.time_s),
         checkpoint: checkpoints.and_then(|c| c.written()),
     }
 }
@@ -429,13 +446,16 @@ fn end_checkpoint(
 ) -> Result<(), RunError> {
     match result {
         Ok(()) => write(),
-        Err(stopped @ RunError::Stopped { .. }) => {
-            // The stop is what the summary and the exit status must say.
-            if let Err(e) = write() {
-                eprintln!("{e}");
-            }
-            Err(stopped)
-        }
+        // The stop stays what the summary and the exit status say; a failed checkpoint joins it.
+        Err(RunError::Stopped {
+            signal,
+            time_s,
+            checkpoint_failure: None,
+        }) => Err(RunError::Stopped {
+            signal,
+            time_s,
+            checkpoint_failure: write().err().map(|e| e.to_string()),
+        }),
         Err(e) => Err(e),
     }
 }
@@ -483,20 +503,19 @@ fn run_dem(
     impulses: &mut Impulses,
     progress: &mut Progress,
     mut checkpoints: Option<&mut Checkpoints>,
-) -> (Option<String>, Option<RunError>) {
+) -> (Option<String>, Option<RunError>, bool) {
     let dt = scene.dem.config().dt_s;
+    let resumed = options.resume.is_some();
     if let Some(c) = options.resume.as_deref() {
         let restored = match &c.state {
             RunState::Dem(state) => scene
                 .dem
                 .set_state(state.as_ref().clone())
-                .map_err(RunError::from),
-            RunState::Coupled(_) => Err(RunError::Checkpoint(
-                "the checkpoint is of a coupled run, the scene is pure DEM".into(),
-            )),
+                .map_err(|e| e.to_string()),
+            RunState::Coupled(_) => Err("it is of a coupled run, the scene is pure DEM".into()),
         };
         if let Err(e) = restored {
-            return (None, Some(e));
+            return (None, Some(resume_error(c, &e)), false);
         }
     }
     let mut recording = None;
@@ -510,7 +529,7 @@ fn run_dem(
             scene.scalars_interval_s,
         ) {
             Ok(r) => recording = Some(r),
-            Err(e) => return (None, Some(e)),
+            Err(e) => return (None, Some(e), resumed),
         }
     }
     let interval = scene.progress_interval_steps.max(1);
@@ -540,20 +559,31 @@ fn run_dem(
             }
             progress.update(dem, "");
             if let Some(c) = checkpoints.as_mut().filter(|c| c.due()) {
-                c.write(dem, impulses, RunState::Dem(Box::new(dem.get_state())))?;
+                c.write_due(dem, impulses, || Ok(dem_state(dem)));
             }
             check_stop_request(dem.time_s())?;
         }
     })();
+    let dem = &scene.dem;
     let result = end_checkpoint(result, || match checkpoints {
-        Some(c) => c.write(
-            &scene.dem,
-            impulses,
-            RunState::Dem(Box::new(scene.dem.get_state())),
-        ),
-        None => Ok(()),
+        Some(c) if !c.is_written_at(dem) => c.write(dem, impulses, dem_state(dem)),
+        _ => Ok(()),
     });
-    close_recording(recording, scene.dem.time_s(), result.err())
+    let (recorded, error) = close_recording(recording, dem.time_s(), result.err());
+    (recorded, error, resumed)
+}
+
+/// A pure-DEM run's state for a checkpoint.
+fn dem_state(dem: &Dem) -> RunState {
+    RunState::Dem(Box::new(dem.get_state()))
+}
+
+/// The error of a run that could not be resumed from checkpoint `c`, for `why`.
+fn resume_error(c: &Checkpoint, why: &str) -> RunError {
+    RunError::Checkpoint(format!(
+        "--resume: `{}` cannot be restored: {why}",
+        c.path.display()
+    ))
 }
 
 /// What a coupled run gives back.
@@ -562,6 +592,8 @@ struct CoupledOutcome {
     machine: Option<MachineSummary>,
     recorded: Option<String>,
     error: Option<RunError>,
+    /// It carried on from the checkpoint of `--resume`.
+    resumed: bool,
 }
 
 /// The coupled run: the DEM as the bed of the co-simulation master with the MBD unit `mbd`.
@@ -584,6 +616,7 @@ fn run_coupled(
         machine: None,
         recorded: None,
         error: Some(error),
+        resumed: false,
     };
     let unit = match mbd.instantiate() {
         Ok(u) => u,
@@ -625,23 +658,24 @@ fn run_coupled(
     let (mut bed_force_impulse, mut cylinder_impulse, mut interval_sum) = (0.0, 0.0, 0.0);
     if let Some(c) = options.resume.as_deref() {
         let RunState::Coupled(state) = &c.state else {
-            return failed(RunError::Checkpoint(
-                "the checkpoint is of a pure-DEM run, the scene is coupled".into(),
+            return failed(resume_error(
+                c,
+                "it is of a pure-DEM run, the scene is coupled",
             ));
         };
         if let Err(e) = sim
             .deserialize_state(&state.cosim)
             .and_then(|s| sim.set_state(&s))
         {
-            return failed(e.into());
+            return failed(resume_error(c, &e.to_string()));
         }
         let restored = match (sensors.as_mut(), &state.sensors) {
             (Some(s), Some(st)) => s.set_state(st.clone()),
             (None, None) => Ok(()),
-            _ => Err("the checkpoint's machine sensors are not the scene's".into()),
+            _ => Err("its machine sensors are not the scene's".into()),
         };
         if let Err(e) = restored {
-            return failed(RunError::Checkpoint(e));
+            return failed(resume_error(c, &e));
         }
         blocks.clone_from(&state.blocks);
         (bed_force_impulse, cylinder_impulse, interval_sum) = (
@@ -726,20 +760,21 @@ fn run_coupled(
                 );
                 if let Some(c) = checkpoints.as_mut().filter(|c| c.due()) {
                     let sums = [bed_force_impulse, cylinder_impulse, interval_sum];
-                    let state = coupled_state(&sim, sensors.as_ref(), &blocks, sums)?;
-                    c.write(sim.bed().dem(), impulses, state)?;
+                    c.write_due(sim.bed().dem(), impulses, || {
+                        coupled_state(&sim, sensors.as_ref(), &blocks, sums)
+                    });
                 }
                 check_stop_request(sim.bed().dem().time_s())?;
             }
             Ok(())
         })();
         let result = end_checkpoint(result, || match checkpoints {
-            Some(c) => {
+            Some(c) if !c.is_written_at(sim.bed().dem()) => {
                 let sums = [bed_force_impulse, cylinder_impulse, interval_sum];
                 let state = coupled_state(&sim, sensors.as_ref(), &blocks, sums)?;
                 c.write(sim.bed().dem(), impulses, state)
             }
-            None => Ok(()),
+            _ => Ok(()),
         });
         error = result.err();
     }
@@ -805,6 +840,7 @@ fn run_coupled(
         machine,
         recorded,
         error,
+        resumed: options.resume.is_some(),
     }
 }
 
