@@ -1,15 +1,13 @@
 //! `hpgr run --checkpoint` / `--resume`: a run carried on from a checkpoint is the run that was
 //! never interrupted, bit for bit; a checkpoint of another run is refused, saying why.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use common::{NARROW_PILOT_ARGS, PILOT_BREAKAGE};
 use serde_json::Value;
-
-const PILOT_BREAKAGE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../scenes/pilot-base-breakage.toml"
-);
 const TWO_SPHERES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
 
 /// A fresh folder for one test's files.
@@ -171,15 +169,7 @@ fn a_breaking_pure_dem_run_resumes_bit_for_bit() {
 /// unit's serialized world, the master, the sensors' block in progress and blocks so far.
 #[test]
 fn a_coupled_machine_run_resumes_bit_for_bit() {
-    let args = [
-        "--quick",
-        "--threads",
-        "1",
-        "--set",
-        "machine.quick.slice_width_mm=12",
-        "--set",
-        "machine.press.release_s=0.02",
-    ];
+    let args = NARROW_PILOT_ARGS;
     // The split where a coupling step of the straight run ends: H is fixed from the release
     // on (the step before the release ends at it), as a run's last step ends at its --until.
     let split_s = |straight: &Value| {
@@ -234,5 +224,73 @@ fn a_checkpoint_of_another_run_is_refused() {
         let e = refused(&["--checkpoint", c, &format!("--checkpoint-every-min={bad}")]);
         assert!(e.contains("--checkpoint-every-min must be"), "{bad}: {e}");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The checkpoint of a run stopped by Ctrl-C carries it on bit for bit: the stopped run
+/// resumed to a later time ends as the run never stopped does, in its particles and its
+/// machine, breakage and body figures (the narrow pilot slice, a coupled machine run with
+/// breakage).
+#[cfg(unix)]
+#[test]
+fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
+    use common::stoppable::StoppableRun;
+    use std::os::unix::process::ExitStatusExt;
+    let dir = test_dir("stopped");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let mut scene_args = vec![PILOT_BREAKAGE];
+    scene_args.extend(NARROW_PILOT_ARGS);
+    let stopped_checkpoint = path("stopped.ckpt");
+    let mut args = vec!["run"];
+    args.extend(&scene_args);
+    args.extend(["--until", "0.3", "--checkpoint", &stopped_checkpoint]);
+    let run = StoppableRun::start(dir.clone(), &args, false);
+    run.signal(libc::SIGINT);
+    let stopped = run.finish();
+    assert_eq!(
+        stopped.status.signal(),
+        Some(libc::SIGINT),
+        "{}",
+        stopped.stderr
+    );
+    let t_stop = stopped.summary["simulated_time_s"].as_f64().unwrap();
+    assert!(t_stop > 0.0 && t_stop < 0.3, "stopped at {t_stop} s");
+    let end = format!("{:?}", t_stop + 0.02);
+    let run_to_end = |extra: &[&str], name: &str| {
+        let (particles, summary) = (path(&format!("{name}.csv")), path(&format!("{name}.json")));
+        let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .arg("run")
+            .args(&scene_args)
+            .args(["--until", &end, "--final-particles", &particles])
+            .args(["--summary", &summary])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{name}: {output:?}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        (std::fs::read_to_string(&particles).unwrap(), summary)
+    };
+    let (straight_particles, straight) = run_to_end(&[], "straight");
+    let end_checkpoint = path("end.ckpt");
+    let resume = [
+        "--resume",
+        &stopped_checkpoint,
+        "--checkpoint",
+        &end_checkpoint,
+    ];
+    let (resumed_particles, resumed) = run_to_end(&resume, "resumed");
+    assert!(
+        straight_particles == resumed_particles,
+        "the particles differ"
+    );
+    for key in ["steps", "particles_end", "bodies", "machine", "breakage"] {
+        assert_eq!(straight[key], resumed[key], "{key}");
+    }
+    assert_eq!(
+        straight["coupling"]["final_x_m"],
+        resumed["coupling"]["final_x_m"]
+    );
+    assert_eq!(resumed["resumed_at_s"], t_stop);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -2,9 +2,13 @@
 
 #![cfg(unix)]
 
+mod common;
+
 use std::io::Read;
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Command, Stdio};
+
+use common::stoppable::{StoppableRun, StoppedRun};
 
 /// `hpgr check … | head -0`: the reader is gone before `hpgr` prints. It must end quietly
 /// (SIGPIPE, or success if it printed first), not panic with "failed printing to stdout".
@@ -220,129 +224,6 @@ fn a_run_records_its_overrides() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A run of `hpgr run` to be stopped by a signal: killed when dropped, so that a failed
-/// assertion does not leave it going.
-struct StoppableRun {
-    child: std::process::Child,
-    dir: std::path::PathBuf,
-    stdout: Option<std::thread::JoinHandle<String>>,
-    stderr: Option<std::thread::JoinHandle<String>>,
-}
-
-/// How a [`StoppableRun`] ended.
-struct StoppedRun {
-    status: std::process::ExitStatus,
-    stdout: String,
-    stderr: String,
-    summary: serde_json::Value,
-}
-
-impl StoppableRun {
-    /// Starts `hpgr run ARGS --out DIR/stopped.mcap --summary DIR/stopped.json` in a fresh
-    /// `dir` with SIGINT and SIGTERM at their defaults (SIGINT ignored with `ignore_sigint`,
-    /// as for a shell script's `&` job), and waits until its recording appears: the run has
-    /// begun and its handler is in place.
-    fn start(dir: std::path::PathBuf, args: &[&str], ignore_sigint: bool) -> Self {
-        use std::os::unix::process::CommandExt;
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let mut command = Command::new(env!("CARGO_BIN_EXE_hpgr"));
-        command
-            .args(args)
-            .arg("--out")
-            .arg(dir.join("stopped.mcap"))
-            .arg("--summary")
-            .arg(dir.join("stopped.json"))
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped());
-        // SAFETY: only signal(2), async-signal-safe, between fork and exec. The test process
-        // may itself have been started with SIGINT ignored.
-        unsafe {
-            command.pre_exec(move || {
-                let sigint = if ignore_sigint {
-                    libc::SIG_IGN
-                } else {
-                    libc::SIG_DFL
-                };
-                libc::signal(libc::SIGINT, sigint);
-                libc::signal(libc::SIGTERM, libc::SIG_DFL);
-                Ok(())
-            });
-        }
-        let mut child = command.spawn().unwrap();
-        let read_all = |mut pipe: Box<dyn Read + Send>| {
-            std::thread::spawn(move || {
-                let mut text = String::new();
-                let _ = pipe.read_to_string(&mut text);
-                text
-            })
-        };
-        let stdout = Some(read_all(Box::new(child.stdout.take().unwrap())));
-        let stderr = Some(read_all(Box::new(child.stderr.take().unwrap())));
-        let mut run = Self {
-            child,
-            dir,
-            stdout,
-            stderr,
-        };
-        let begun = std::time::Instant::now();
-        while !run.dir.join("stopped.mcap").exists() {
-            if let Some(status) = run.child.try_wait().unwrap() {
-                let stderr = run.stderr.take().unwrap().join().unwrap();
-                panic!("the run ended before it began recording: {status:?}: {stderr}");
-            }
-            assert!(
-                begun.elapsed().as_secs() < 120,
-                "the run did not begin in 2 min"
-            );
-            std::thread::sleep(std::time::Duration::from_millis(50));
-        }
-        std::thread::sleep(std::time::Duration::from_secs(2));
-        run
-    }
-
-    fn signal(&self, signal: i32) {
-        // SAFETY: a plain kill(2) of the child's pid.
-        assert_eq!(unsafe { libc::kill(self.child.id() as i32, signal) }, 0);
-    }
-
-    fn is_running(&mut self) -> bool {
-        self.child.try_wait().unwrap().is_none()
-    }
-
-    /// Waits (at most 2 min) for the run to end; its summary must have been written.
-    fn finish(mut self) -> StoppedRun {
-        let begun = std::time::Instant::now();
-        let status = loop {
-            if let Some(status) = self.child.try_wait().unwrap() {
-                break status;
-            }
-            assert!(
-                begun.elapsed().as_secs() < 120,
-                "the run did not stop within 2 min"
-            );
-            std::thread::sleep(std::time::Duration::from_millis(50));
-        };
-        let stdout = self.stdout.take().unwrap().join().unwrap();
-        let stderr = self.stderr.take().unwrap().join().unwrap();
-        let text = std::fs::read_to_string(self.dir.join("stopped.json"))
-            .unwrap_or_else(|e| panic!("no summary ({e}): {status:?}: {stderr}"));
-        StoppedRun {
-            status,
-            stdout,
-            stderr,
-            summary: serde_json::from_str(&text).unwrap(),
-        }
-    }
-}
-
-impl Drop for StoppableRun {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
 /// Ctrl-C in a coupled machine run: the run stops at the next coupling step, as a failed run
 /// does, with its recording finished, its summary and table written, and then ends by SIGINT.
 #[test]
@@ -450,82 +331,5 @@ fn a_pure_dem_run_ignores_an_ignored_sigint_and_stops_on_sigterm() {
     assert!(t > 0.0 && t < 1e4, "stopped at {t} s");
     let info = hpgr_bridge::record::info(&dir.join("stopped.mcap")).unwrap();
     assert!(info.finished, "the recording is finished");
-    std::fs::remove_dir_all(&dir).unwrap();
-}
-
-/// The checkpoint of a run stopped by Ctrl-C carries it on bit for bit: the stopped run
-/// resumed to a later time ends as the run never stopped does, in its particles and its
-/// machine, breakage and body figures (a coupled machine run with breakage: the pilot's quick
-/// slice narrowed to 12 mm, its roll released at 0.02 s; bridge/tests/checkpoint.rs has more).
-#[test]
-fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
-    let scene = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../scenes/pilot-base-breakage.toml"
-    );
-    let dir = std::env::temp_dir().join(format!("hpgr-cli-resume-{}", std::process::id()));
-    let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
-    let scene_args = [
-        scene,
-        "--quick",
-        "--threads",
-        "1",
-        "--set",
-        "machine.quick.slice_width_mm=12",
-        "--set",
-        "machine.press.release_s=0.02",
-    ];
-    let stopped_checkpoint = path("stopped.ckpt");
-    let mut args = vec!["run"];
-    args.extend(scene_args);
-    args.extend(["--until", "0.3", "--checkpoint", &stopped_checkpoint]);
-    let run = StoppableRun::start(dir.clone(), &args, false);
-    run.signal(libc::SIGINT);
-    let stopped = run.finish();
-    assert_eq!(
-        stopped.status.signal(),
-        Some(libc::SIGINT),
-        "{}",
-        stopped.stderr
-    );
-    let t_stop = stopped.summary["simulated_time_s"].as_f64().unwrap();
-    assert!(t_stop > 0.0 && t_stop < 0.3, "stopped at {t_stop} s");
-    let end = format!("{:?}", t_stop + 0.02);
-    let run_to_end = |extra: &[&str], name: &str| {
-        let (particles, summary) = (path(&format!("{name}.csv")), path(&format!("{name}.json")));
-        let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
-            .arg("run")
-            .args(scene_args)
-            .args(["--until", &end, "--final-particles", &particles])
-            .args(["--summary", &summary])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(output.status.success(), "{name}: {output:?}");
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-        (std::fs::read_to_string(&particles).unwrap(), summary)
-    };
-    let (straight_particles, straight) = run_to_end(&[], "straight");
-    let end_checkpoint = path("end.ckpt");
-    let resume = [
-        "--resume",
-        &stopped_checkpoint,
-        "--checkpoint",
-        &end_checkpoint,
-    ];
-    let (resumed_particles, resumed) = run_to_end(&resume, "resumed");
-    assert!(
-        straight_particles == resumed_particles,
-        "the particles differ"
-    );
-    for key in ["steps", "particles_end", "bodies", "machine", "breakage"] {
-        assert_eq!(straight[key], resumed[key], "{key}");
-    }
-    assert_eq!(
-        straight["coupling"]["final_x_m"],
-        resumed["coupling"]["final_x_m"]
-    );
-    assert_eq!(resumed["resumed_at_s"], t_stop);
     std::fs::remove_dir_all(&dir).unwrap();
 }

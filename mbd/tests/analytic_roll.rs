@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{get, stepping};
+use common::{get, load_towards_the_stop, stepping};
 use hpgr_mbd::analytic::{vr, Rk4Integrator};
 use hpgr_mbd::{AnalyticRoll, CoSimulationUnit, LifeCycle, MbdError, StepOutcome};
 
@@ -296,16 +296,7 @@ fn end_stop_holds_the_roll() {
 #[test]
 fn state_round_trip_is_bit_identical() {
     let mut u = stepping::<Rk4Integrator>(&[(vr::X_INITIAL_M, 0.0005)]);
-    u.set_real(
-        &[
-            vr::BED_FORCE_X_N,
-            vr::BED_MOMENT_Z_N_M,
-            vr::CYLINDER_FORCE_DS_N,
-            vr::CYLINDER_FORCE_NDS_N,
-        ],
-        &[0.9e6, 1.3e3, 0.6e6, 0.5e6],
-    )
-    .unwrap();
+    load_towards_the_stop(&mut u);
     let h = 1e-4;
     let mut t = 0.0;
     for _ in 0..50 {

@@ -1,4 +1,10 @@
-//! Shared by the bridge's integration tests: running the Python MCAP checker.
+//! Shared by the bridge's integration tests: running the Python MCAP checker, a run stopped by
+//! a signal, the narrow pilot slice.
+
+#![allow(dead_code)] // Each test file uses what it needs.
+
+#[cfg(unix)]
+pub mod stoppable;
 
 use std::path::Path;
 use std::process::Command;
@@ -40,3 +46,22 @@ pub fn missing_python(why: &str) {
         why.trim()
     );
 }
+
+/// `hpgr run` arguments after the scene for a quick coupled machine run with breakage: the
+/// pilot's quick slice (`scenes/pilot-base-breakage.toml --quick`) narrowed to 12 mm, its
+/// floating roll released at 0.02 s onto its stop, on one thread (0.1 s in about 2.5 s).
+pub const NARROW_PILOT_ARGS: [&str; 7] = [
+    "--quick",
+    "--threads",
+    "1",
+    "--set",
+    "machine.quick.slice_width_mm=12",
+    "--set",
+    "machine.press.release_s=0.02",
+];
+
+/// The pilot base case with breakage.
+pub const PILOT_BREAKAGE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../scenes/pilot-base-breakage.toml"
+);

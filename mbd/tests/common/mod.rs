@@ -30,15 +30,10 @@ pub fn set(u: &mut impl CoSimulationUnit, r: u32, value: f64) {
     u.set_real(&[r], &[value]).unwrap();
 }
 
-/// A unit of model `I`, stepped with the roll moving on its bed and against its end stop, is
-/// serialized (`serialize_state`) and read back into a fresh unit of the same model
-/// (`deserialize_state`, `set_state`): the fresh unit's next 40 steps give the original's outputs
-/// bit for bit. Bytes that are not a state of the model are refused with
-/// `MbdError::SerializedState`.
-pub fn serialized_state_continues_in_a_fresh_unit<I: RollIntegrator>() {
+/// Loads `u` so that it moves onto its end stop and skews: a bed force of 0.9 MN against
+/// cylinders of 0.6 and 0.5 MN, and a bed moment of 1.3 kN·m.
+pub fn load_towards_the_stop(u: &mut impl CoSimulationUnit) {
     use hpgr_mbd::analytic::vr;
-    use hpgr_mbd::MbdError;
-    let mut u = stepping::<I>(&[(vr::X_INITIAL_M, 0.0005), (vr::SPIN_DRIVEN, 0.0)]);
     u.set_real(
         &[
             vr::BED_FORCE_X_N,
@@ -49,6 +44,18 @@ pub fn serialized_state_continues_in_a_fresh_unit<I: RollIntegrator>() {
         &[0.9e6, 1.3e3, 0.6e6, 0.5e6],
     )
     .unwrap();
+}
+
+/// A unit of model `I`, stepped with the roll moving on its bed and against its end stop, is
+/// serialized (`serialize_state`) and read back into a fresh unit of the same model
+/// (`deserialize_state`, `set_state`): the fresh unit's next 40 steps give the original's outputs
+/// bit for bit. Bytes that are not a state of the model are refused with
+/// `MbdError::SerializedState`.
+pub fn serialized_state_continues_in_a_fresh_unit<I: RollIntegrator>() {
+    use hpgr_mbd::analytic::vr;
+    use hpgr_mbd::MbdError;
+    let mut u = stepping::<I>(&[(vr::X_INITIAL_M, 0.0005), (vr::SPIN_DRIVEN, 0.0)]);
+    load_towards_the_stop(&mut u);
     let h = 1e-4;
     let mut t = 0.0;
     for _ in 0..30 {
