@@ -520,6 +520,16 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     let pool = builder.build().context("building the thread pool")?;
     let (mut scene, scene_text) = load(path, &flags.overrides, flags.quick)?;
     let (checkpoint, resume) = checkpoints_of(&flags, &scene, &scene_text, mbd)?;
+    if let (Some(p), Some(out)) = (&flags.resume, &flags.out) {
+        if out.exists() {
+            bail!(
+                "--out `{}` exists: a run resumed from `{}` records its part to a new file (the \
+                 earlier part's recording may be that one)",
+                out.display(),
+                p.display()
+            );
+        }
+    }
     let mut metadata = RunMetadata::new();
     metadata
         .insert("scene_file", path.display().to_string())

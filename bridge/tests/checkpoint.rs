@@ -210,6 +210,8 @@ fn a_checkpoint_of_another_run_is_refused() {
         e.contains("--until 0.001 s is before the checkpoint"),
         "{e}"
     );
+    let e = refused(&["--resume", c, "--out", c]);
+    assert!(e.contains("--out") && e.contains("exists"), "{e}");
     let e = refused(&["--resume", TWO_SPHERES]);
     assert!(
         e.contains("two-spheres.toml") && e.contains("is not a checkpoint file"),
