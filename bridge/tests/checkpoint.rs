@@ -245,7 +245,8 @@ fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
     let stopped_checkpoint = path("stopped.ckpt");
     let mut args = vec!["run"];
     args.extend(&scene_args);
-    args.extend(["--until", "0.3", "--checkpoint", &stopped_checkpoint]);
+    // Stopped long before its end, on a machine of any speed (about 2 s in, at t ≈ 0.05 s).
+    args.extend(["--until", "2.0", "--checkpoint", &stopped_checkpoint]);
     let run = StoppableRun::start(dir.clone(), &args, false);
     run.signal(libc::SIGINT);
     let stopped = run.finish();
@@ -256,7 +257,7 @@ fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
         stopped.stderr
     );
     let t_stop = stopped.summary["simulated_time_s"].as_f64().unwrap();
-    assert!(t_stop > 0.0 && t_stop < 0.3, "stopped at {t_stop} s");
+    assert!(t_stop > 0.0 && t_stop < 2.0, "stopped at {t_stop} s");
     let end = format!("{:?}", t_stop + 0.02);
     let run_to_end = |extra: &[&str], name: &str| {
         let (particles, summary) = (path(&format!("{name}.csv")), path(&format!("{name}.json")));

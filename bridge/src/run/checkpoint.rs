@@ -201,7 +201,8 @@ impl Checkpoint {
 
     /// Writes it to `path`: to a temporary file beside it (its name ends in `.partial-PID`),
     /// flushed to the disk and renamed over `path`, so that the file at `path` is always a
-    /// whole checkpoint, the last one written or the one before.
+    /// whole checkpoint, the last one written or the one before. On an error the file at
+    /// `path` is the one before.
     pub fn write(&self, path: &Path) -> Result<(), String> {
         let partial = partial_path(path);
         let result = (|| -> Result<(), String> {
@@ -211,17 +212,17 @@ impl Checkpoint {
             state_bytes::write_to(&mut writer, self)?;
             let file = writer.into_inner().map_err(|e| e.error().to_string())?;
             file.sync_all().map_err(|e| e.to_string())?;
-            std::fs::rename(&partial, path).map_err(|e| e.to_string())?;
-            // The rename is durable once the folder is.
-            let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
-            File::open(folder.unwrap_or(Path::new(".")))
-                .and_then(|f| f.sync_all())
-                .map_err(|e| e.to_string())
+            std::fs::rename(&partial, path).map_err(|e| e.to_string())
         })();
-        result.map_err(|e| {
+        if let Err(e) = result {
             let _ = std::fs::remove_file(&partial);
-            format!("writing the checkpoint `{}`: {e}", path.display())
-        })
+            return Err(format!("writing the checkpoint `{}`: {e}", path.display()));
+        }
+        // The rename outlives a crash once the folder is flushed too; some file systems
+        // cannot flush a folder, and the checkpoint is written all the same.
+        let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
+        let _ = File::open(folder.unwrap_or(Path::new("."))).and_then(|f| f.sync_all());
+        Ok(())
     }
 }
 
@@ -322,9 +323,7 @@ impl<'a> Checkpoints<'a> {
             state,
         };
         checkpoint.write(&self.options.path).map_err(|e| {
-            RunError::Checkpoint(format!(
-                "--checkpoint: {e} (the run's last checkpoint is kept)"
-            ))
+            RunError::Checkpoint(format!("{e} (the file keeps the checkpoint before)"))
         })?;
         self.last = Instant::now();
         self.written_s = Some(checkpoint.time_s);

@@ -348,7 +348,8 @@ pub fn run(scene: &mut BuiltScene, scene_name: &str, options: &RunOptions) -> Ru
         }
     };
     if resume.is_some() && !resumed {
-        // The checkpoint could not be restored: nothing ran, from the scene's start.
+        // The checkpoint was refused before any state was restored: nothing ran, from the
+        // scene's start.
         start = RunStart::of(&scene.dem);
         impulses = Impulses::new(scene.dem.bodies().len());
         wall_before_s = 0.0;
@@ -663,12 +664,7 @@ fn run_coupled(
                 "it is of a pure-DEM run, the scene is coupled",
             ));
         };
-        if let Err(e) = sim
-            .deserialize_state(&state.cosim)
-            .and_then(|s| sim.set_state(&s))
-        {
-            return failed(resume_error(c, &e.to_string()));
-        }
+        // Everything that can be refused is, before the solvers' states are touched.
         let restored = match (sensors.as_mut(), &state.sensors) {
             (Some(s), Some(st)) => s.set_state(st.clone()),
             (None, None) => Ok(()),
@@ -676,6 +672,17 @@ fn run_coupled(
         };
         if let Err(e) = restored {
             return failed(resume_error(c, &e));
+        }
+        let snapshot = match sim.deserialize_state(&state.cosim) {
+            Ok(s) => s,
+            Err(e) => return failed(resume_error(c, &e.to_string())),
+        };
+        if let Err(e) = sim.set_state(&snapshot) {
+            // The bed may hold the checkpoint's state by now: the summary is of it.
+            return CoupledOutcome {
+                resumed: true,
+                ..failed(resume_error(c, &e.to_string()))
+            };
         }
         blocks.clone_from(&state.blocks);
         (bed_force_impulse, cylinder_impulse, interval_sum) = (
