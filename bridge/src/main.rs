@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand};
 use hpgr_bridge::bench::{breakage_cost, coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
-use hpgr_bridge::record::RunMetadata;
+use hpgr_bridge::record::{RunMetadata, RESUMED_FROM_KEY, SCENE_KEY};
 use hpgr_bridge::run::checkpoint::{Checkpoint, CheckpointOptions, RunIdentity, DEFAULT_INTERVAL};
 use hpgr_bridge::run::interrupt::{end_by_stop_signal, stop_runs_on_signals};
 use hpgr_bridge::run::{run, write_final_particles, RunOptions};
@@ -85,8 +85,10 @@ enum Command {
     },
     /// Writes the plots (SVG) and the summary (Markdown) of a machine run from its recording.
     Report {
-        /// The recording (MCAP) of a machine run.
-        recording: PathBuf,
+        /// The recording (MCAP) of a machine run; for a run resumed from checkpoints, the
+        /// recordings of its parts in the order they ran.
+        #[arg(required = true, value_name = "RECORDING")]
+        recordings: Vec<PathBuf>,
         /// The folder to write the report into (created if needed).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -95,8 +97,10 @@ enum Command {
     /// of the steady window): prints its summary table and writes its summary JSON, which
     /// `hpgr compose` and `hpgr pbm` take as a run's.
     Summary {
-        /// The recording (MCAP) of a machine run.
-        recording: PathBuf,
+        /// The recording (MCAP) of a machine run; for a run resumed from checkpoints, the
+        /// recordings of its parts in the order they ran.
+        #[arg(required = true, value_name = "RECORDING")]
+        recordings: Vec<PathBuf>,
         /// The window's start, s (simulated time): the sensor blocks from here are averaged.
         #[arg(long, value_name = "S")]
         from_s: f64,
@@ -310,18 +314,18 @@ fn dispatch(cli: Cli) -> Result<()> {
             print!("{}", hpgr_bridge::record::info(&recording)?);
             Ok(())
         }
-        Command::Report { recording, out } => {
-            for path in hpgr_bridge::report::write_report(&recording, &out)? {
+        Command::Report { recordings, out } => {
+            for path in hpgr_bridge::report::write_report(&recordings, &out)? {
                 println!("{}", path.display());
             }
             Ok(())
         }
         Command::Summary {
-            recording,
+            recordings,
             from_s,
             to_s,
             summary,
-        } => window_summary_command(&recording, from_s, to_s, summary.as_deref()),
+        } => window_summary_command(&recordings, from_s, to_s, summary.as_deref()),
         Command::Compose {
             slice,
             ends,
@@ -533,7 +537,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     let mut metadata = RunMetadata::new();
     metadata
         .insert("scene_file", path.display().to_string())
-        .insert("scene", scene_text);
+        .insert(SCENE_KEY, scene_text);
     if !flags.overrides.is_empty() {
         // One per line: a value may hold spaces (`position_m=[0, 0, 0.02]`).
         let set: Vec<String> = flags.overrides.iter().map(|o| o.to_string()).collect();
@@ -548,7 +552,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         .insert("threads", pool.current_num_threads().to_string());
     if let (Some(c), Some(p)) = (&resume, &flags.resume) {
         metadata.insert(
-            "resumed_from",
+            RESUMED_FROM_KEY,
             format!("{} at t = {} s", p.display(), c.time_s),
         );
     }
@@ -759,14 +763,15 @@ fn torres_casali_command(
 /// `hpgr pbm`: the hybrid model's product of a machine run.
 /// `hpgr compose`: the roll of `length_mm` from the summaries `slice` and `ends`.
 fn window_summary_command(
-    recording: &Path,
+    recordings: &[PathBuf],
     from_s: f64,
     to_s: Option<f64>,
     out: Option<&Path>,
 ) -> Result<()> {
-    let machine = hpgr_bridge::report::summary_over_window(recording, from_s, to_s)?;
+    let machine = hpgr_bridge::report::summary_over_window(recordings, from_s, to_s)?;
+    let names: Vec<String> = recordings.iter().map(|p| p.display().to_string()).collect();
     let json = serde_json::json!({
-        "recording": recording.display().to_string(),
+        "recording": names.join(" + "),
         "window_s": [machine.steady_start_s, machine.steady_end_s],
         "machine": machine,
     });

@@ -35,16 +35,21 @@ fn hpgr_run(scene: &str, args: &[&str], extra: &[&str]) -> Output {
     output
 }
 
+/// The arguments `v` as `&str`s.
+fn as_strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
 fn read_json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// The summary without what differs between two processes doing the same work: wall times,
-/// and where a run resumed and checkpointed.
+/// where a run resumed and checkpointed, and what its recording holds.
 fn physics_of(summary: &Value) -> Value {
     let mut s = summary.clone();
     let top = s.as_object_mut().unwrap();
-    for key in ["wall_time_s", "resumed_at_s", "checkpoint"] {
+    for key in ["wall_time_s", "resumed_at_s", "checkpoint", "recording"] {
         top.remove(key);
     }
     if let Some(c) = top.get_mut("coupling").and_then(Value::as_object_mut) {
@@ -57,29 +62,42 @@ fn physics_of(summary: &Value) -> Value {
 
 /// Runs `scene ARGS` straight to `end_s`, and again to `split_s(straight run's summary)` with a
 /// checkpoint and then from it to `end_s`; the two must end with the same particles (every
-/// digit of the final particles' file) and the same summary, wall times aside.
+/// digit of the final particles' file) and the same summary, wall times aside. With
+/// `recorded_machine`, each run records (`straight.mcap`, `split.mcap`, `resumed.mcap`) and the
+/// two parts must read as the straight run ([`assert_parts_read_as_one_run`]).
 fn assert_resumes_bit_for_bit(
     name: &str,
     scene: &str,
     args: &[&str],
     split_s: impl Fn(&Value) -> f64,
     end_s: f64,
+    recorded_machine: bool,
 ) {
     let dir = test_dir(name);
     let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let out = |f: &str| {
+        if recorded_machine {
+            vec!["--out".to_string(), path(f)]
+        } else {
+            Vec::new()
+        }
+    };
+    let (straight_out, split_out, resumed_out) =
+        (out("straight.mcap"), out("split.mcap"), out("resumed.mcap"));
     let end = format!("{end_s:?}");
-    hpgr_run(
-        scene,
-        args,
-        &[
-            "--until",
-            &end,
-            "--final-particles",
-            &path("straight.csv"),
-            "--summary",
-            &path("straight.json"),
-        ],
-    );
+    let mut straight_args = vec![
+        "--until",
+        &end,
+        "--final-particles",
+        &path("straight.csv"),
+        "--summary",
+        &path("straight.json"),
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect::<Vec<_>>();
+    straight_args.extend(straight_out.iter().cloned());
+    hpgr_run(scene, args, &as_strs(&straight_args));
     let straight = read_json(Path::new(&path("straight.json")));
     let split_s = split_s(&straight);
     assert!(
@@ -87,27 +105,27 @@ fn assert_resumes_bit_for_bit(
         "{name}: split at {split_s} s"
     );
     let split = format!("{split_s:?}");
-    hpgr_run(
-        scene,
-        args,
-        &["--until", &split, "--checkpoint", &path("split.ckpt")],
-    );
-    let resumed = hpgr_run(
-        scene,
-        args,
-        &[
-            "--until",
-            &end,
-            "--resume",
-            &path("split.ckpt"),
-            "--checkpoint",
-            &path("end.ckpt"),
-            "--final-particles",
-            &path("resumed.csv"),
-            "--summary",
-            &path("resumed.json"),
-        ],
-    );
+    let mut split_args = vec!["--until".to_string(), split, "--checkpoint".into()];
+    split_args.push(path("split.ckpt"));
+    split_args.extend(split_out.iter().cloned());
+    hpgr_run(scene, args, &as_strs(&split_args));
+    let mut resumed_args: Vec<String> = [
+        "--until",
+        &end,
+        "--resume",
+        &path("split.ckpt"),
+        "--checkpoint",
+        &path("end.ckpt"),
+        "--final-particles",
+        &path("resumed.csv"),
+        "--summary",
+        &path("resumed.json"),
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect();
+    resumed_args.extend(resumed_out.iter().cloned());
+    let resumed = hpgr_run(scene, args, &as_strs(&resumed_args));
     let straight_particles = std::fs::read_to_string(path("straight.csv")).unwrap();
     assert!(
         straight_particles == std::fs::read_to_string(path("resumed.csv")).unwrap(),
@@ -137,7 +155,116 @@ fn assert_resumes_bit_for_bit(
         "{name}: too few particles for a test"
     );
     drop(resumed);
+    if recorded_machine {
+        assert_parts_read_as_one_run(&dir, scene, args, split_s);
+    }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The recordings `split.mcap` and `resumed.mcap` in `dir`, the parts of a run split at
+/// `split_s`, read as `straight.mcap`, the run never split: the same summary over a window that
+/// spans the split, and the same plots of the whole run; given in another order or with a
+/// stretch of the run missing, they are refused.
+fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s: f64) {
+    use hpgr_bridge::report::{summary_over_window, write_report};
+    let (straight, split, resumed) = (
+        dir.join("straight.mcap"),
+        dir.join("split.mcap"),
+        dir.join("resumed.mcap"),
+    );
+    let parts = [&split, &resumed];
+    let (from_s, to_s) = (0.5 * split_s, 1.5 * split_s);
+    let whole = summary_over_window(&[&straight], from_s, Some(to_s)).unwrap();
+    let in_parts = summary_over_window(&parts, from_s, Some(to_s)).unwrap();
+    assert!(whole.steady_start_s < split_s && whole.steady_end_s > split_s);
+    assert_eq!(
+        serde_json::to_value(&whole).unwrap(),
+        serde_json::to_value(&in_parts).unwrap(),
+        "the window over both parts differs from the straight run's"
+    );
+    // A part recorded past the checkpoint that the next part resumed from (its process killed
+    // after it) gives way to the next part from the checkpoint's time on: the straight run
+    // followed by the part resumed at the split reads as the straight run.
+    let past_the_checkpoint = [&straight, &resumed];
+    assert_eq!(
+        serde_json::to_value(&whole).unwrap(),
+        serde_json::to_value(
+            summary_over_window(&past_the_checkpoint, from_s, Some(to_s)).unwrap()
+        )
+        .unwrap(),
+        "the straight run cut at the split and the resumed part differ from the straight run"
+    );
+    // The whole run's summary is the last part's.
+    let run_summary = |recording: &Path| summary_over_window(&[recording], 0.0, None).unwrap();
+    assert_eq!(
+        serde_json::to_value(run_summary(&straight)).unwrap(),
+        serde_json::to_value(summary_over_window(&parts, 0.0, None).unwrap()).unwrap()
+    );
+    let (straight_report, parts_report) = (dir.join("report-straight"), dir.join("report-parts"));
+    write_report(&[&straight], &straight_report).unwrap();
+    write_report(&parts, &parts_report).unwrap();
+    let past_report = dir.join("report-past");
+    write_report(&past_the_checkpoint, &past_report).unwrap();
+    for plot in [
+        "gap.svg",
+        "power.svg",
+        "throughput.svg",
+        "force_profile.svg",
+        "flow_profile.svg",
+    ] {
+        assert!(
+            std::fs::read(straight_report.join(plot)).unwrap()
+                == std::fs::read(parts_report.join(plot)).unwrap(),
+            "{plot} of the parts differs from the straight run's"
+        );
+        assert!(
+            std::fs::read(straight_report.join(plot)).unwrap()
+                == std::fs::read(past_report.join(plot)).unwrap(),
+            "{plot} of the straight run cut at the split and the resumed part differs"
+        );
+    }
+    let md = std::fs::read_to_string(parts_report.join("summary.md")).unwrap();
+    assert!(
+        md.contains("split.mcap + resumed.mcap") && md.contains("2 parts"),
+        "{md}"
+    );
+
+    // The command line takes the parts too.
+    let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .arg("summary")
+        .args(parts)
+        .args(["--from-s", &from_s.to_string(), "--to-s", &to_s.to_string()])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+
+    // Refused: the parts in the wrong order, a part that is not a resumed run's, a stretch of
+    // the run missing between two parts. Each error names the part and says why.
+    let refused = |recordings: &[&PathBuf]| {
+        summary_over_window(recordings, 0.0, None)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = refused(&[&resumed, &split]);
+    assert!(e.contains("split.mcap") && e.contains("resumed run"), "{e}");
+    let e = refused(&[&split, &straight]);
+    assert!(
+        e.contains("straight.mcap") && e.contains("resumed run"),
+        "{e}"
+    );
+    let early = dir.join("early.mcap");
+    let early_until = format!("{:?}", 0.5 * split_s);
+    let early_args = ["--until", &early_until, "--out", early.to_str().unwrap()];
+    hpgr_run(scene, args, &early_args);
+    let e = refused(&[&early, &resumed]);
+    assert!(
+        e.contains("resumed.mcap") && e.contains("early.mcap") && e.contains("in neither"),
+        "{e}"
+    );
 }
 
 /// Two glass spheres meeting at 40 m/s break into fragments within a millisecond; the run is
@@ -161,7 +288,7 @@ fn a_breaking_pure_dem_run_resumes_bit_for_bit() {
     // The split where an interval of the straight run ends (they are the scene's 200 steps of
     // its dt), as a run's last interval ends at its --until.
     let split_s = |straight: &Value| 600.0 * straight["dt_s"].as_f64().unwrap();
-    assert_resumes_bit_for_bit("two-spheres", TWO_SPHERES, &args, split_s, 0.02);
+    assert_resumes_bit_for_bit("two-spheres", TWO_SPHERES, &args, split_s, 0.02, false);
 }
 
 /// A coupled machine run with breakage (the pilot's quick slice, narrowed to 12 mm, its
@@ -177,7 +304,7 @@ fn a_coupled_machine_run_resumes_bit_for_bit() {
         let h_steps = (straight["coupling"]["mean_interval_s"].as_f64().unwrap() / dt_s).round();
         ((0.02 / dt_s).round() + 300.0 * h_steps) * dt_s
     };
-    assert_resumes_bit_for_bit("pilot", PILOT_BREAKAGE, &args, split_s, 0.1);
+    assert_resumes_bit_for_bit("pilot", PILOT_BREAKAGE, &args, split_s, 0.1, true);
 }
 
 /// A checkpoint is refused, before anything runs, for another scene (a --set changed), for a

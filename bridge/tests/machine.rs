@@ -281,13 +281,13 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
         .unwrap_or_else(|| panic!("{name}: no machine summary"));
     // The recording gives the summary back over the same window (`hpgr summary`), the product
     // of a run with breakage included.
-    let again = summary_over_window(&recording, m.steady_start_s, None).unwrap();
+    let again = summary_over_window(&[&recording], m.steady_start_s, None).unwrap();
     assert_same_figures(&again, &m, &name);
     // Cut short, as by a killed run, it still gives the machine and the figures of its blocks.
     let bytes = std::fs::read(&recording).unwrap();
     let cut = recording.with_extension("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 7 / 10]).unwrap();
-    let partial = summary_over_window(&cut, 0.0, None).unwrap();
+    let partial = summary_over_window(&[&cut], 0.0, None).unwrap();
     assert_eq!(
         partial.profile_bin_centres_m, m.profile_bin_centres_m,
         "{name}"

@@ -143,7 +143,7 @@ fn report_of_a_machine_run() {
     let json = serde_json::to_string(&summary()).unwrap();
     record(&recording, SENSORS_TOPIC, &SENSOR_FIELDS, Some(json));
     let out = dir.join("report");
-    let written = write_report(&recording, &out).unwrap();
+    let written = write_report(&[&recording], &out).unwrap();
     let expected: Vec<PathBuf> = REPORT_FILES.iter().map(|f| out.join(f)).collect();
     assert_eq!(written, expected);
     for path in &written {
@@ -261,7 +261,7 @@ fn a_recording_without_machine_sensors_is_refused() {
     let recording = dir.join("press-bed.mcap");
     record(&recording, "/mbd/outputs", &["gap_m"], None);
     let out = dir.join("report");
-    let err = write_report(&recording, &out).unwrap_err();
+    let err = write_report(&[&recording], &out).unwrap_err();
     assert!(
         matches!(&err, ReportError::NotAMachineRun { path } if path == &recording),
         "{err:?}"
@@ -276,7 +276,7 @@ fn a_recording_without_machine_sensors_is_refused() {
     let text_file = dir.join("notes.mcap");
     std::fs::write(&text_file, "not an MCAP file").unwrap();
     for path in [text_file, dir.join("absent.mcap")] {
-        let err = write_report(&path, &out).unwrap_err();
+        let err = write_report(&[&path], &out).unwrap_err();
         assert!(matches!(err, ReportError::Record(_)), "{err:?}");
         assert!(
             err.to_string().contains(&path.display().to_string()),
@@ -297,7 +297,7 @@ fn a_failed_run_without_summary_still_gets_its_plots() {
         .collect();
     record(&recording, SENSORS_TOPIC, &fields, None);
     let out = dir.join("report");
-    let written = write_report(&recording, &out).unwrap();
+    let written = write_report(&[&recording], &out).unwrap();
     assert_eq!(written.len(), 7);
     for path in &written[..3] {
         let svg = read_svg(path);
@@ -337,7 +337,7 @@ fn a_damaged_summary_is_an_error() {
         &SENSOR_FIELDS,
         Some("{\"steady_start_s\": 0.4".into()),
     );
-    let err = write_report(&recording, &dir.join("report")).unwrap_err();
+    let err = write_report(&[&recording], &dir.join("report")).unwrap_err();
     assert!(matches!(err, ReportError::BadSummary { .. }), "{err:?}");
     assert!(err.to_string().contains("run.mcap"), "{err}");
 }
@@ -469,7 +469,7 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     let recording = dir.join("run.mcap");
     record_blocks(&recording, false, true);
     // Blocks 41–90: 0.40–0.90 s.
-    let whole = summary_over_window(&recording, 0.4, Some(0.9)).unwrap();
+    let whole = summary_over_window(&[&recording], 0.4, Some(0.9)).unwrap();
     assert!((whole.steady_start_s - 0.4).abs() < 1e-9);
     assert!((whole.steady_end_s - 0.9).abs() < 1e-9);
     assert!(!whole.steady_detected);
@@ -503,31 +503,31 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     assert_eq!(whole.profile_bin_centres_m, summary().profile_bin_centres_m);
 
     // Its halves make it up; to the end of the recording by default.
-    let first = summary_over_window(&recording, 0.4, Some(0.65)).unwrap();
-    let second = summary_over_window(&recording, 0.65, Some(0.9)).unwrap();
+    let first = summary_over_window(&[&recording], 0.4, Some(0.65)).unwrap();
+    let second = summary_over_window(&[&recording], 0.65, Some(0.9)).unwrap();
     assert!((0.5 * (first.power_w + second.power_w) - whole.power_w).abs() < 1e-9);
-    let tail = summary_over_window(&recording, 0.907, None).unwrap();
+    let tail = summary_over_window(&[&recording], 0.907, None).unwrap();
     assert!((tail.steady_start_s - 0.91).abs() < 1e-9);
     assert!((tail.steady_end_s - 1.0).abs() < 1e-9);
 
     // Times rounded off by less than half a block pick the same blocks.
-    let rounded = summary_over_window(&recording, 0.403, Some(0.898)).unwrap();
+    let rounded = summary_over_window(&[&recording], 0.403, Some(0.898)).unwrap();
     assert_eq!(rounded, whole);
     // A window without a block, or reversed, is refused with the file and the range.
-    let err = summary_over_window(&recording, 1.2, Some(1.5)).unwrap_err();
+    let err = summary_over_window(&[&recording], 1.2, Some(1.5)).unwrap_err();
     assert!(matches!(err, ReportError::Window { .. }), "{err:?}");
     let text = err.to_string();
     assert!(
         text.contains("run.mcap") && text.contains("0.0000–1.0000 s"),
         "{text}"
     );
-    let err = summary_over_window(&recording, 0.6, Some(0.5)).unwrap_err();
+    let err = summary_over_window(&[&recording], 0.6, Some(0.5)).unwrap_err();
     assert!(err.to_string().contains("its end must be later"), "{err}");
     // A run that did not finish: the machine from its layout, the figures from its blocks, the
     // whole-run masses unknown.
     let unfinished = dir.join("unfinished.mcap");
     record_blocks(&unfinished, false, false);
-    let partial = summary_over_window(&unfinished, 0.4, Some(0.9)).unwrap();
+    let partial = summary_over_window(&[&unfinished], 0.4, Some(0.9)).unwrap();
     assert_eq!(partial.power_w, whole.power_w);
     assert_eq!(partial.force_profile_n, whole.force_profile_n);
     assert!(partial.fed_kg.is_nan() && partial.mass_balance_error().is_nan());
@@ -542,14 +542,14 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     // Without even the layout (not a run's recording), it cannot be summarised.
     let bare = dir.join("bare.mcap");
     record(&bare, SENSORS_TOPIC, &SENSOR_FIELDS, None);
-    let err = summary_over_window(&bare, 0.4, None).unwrap_err();
+    let err = summary_over_window(&[&bare], 0.4, None).unwrap_err();
     assert!(err.to_string().contains("bare.mcap"), "{err}");
     assert_eq!(whole.product_passing_45um_percent, None);
 
     // With the product channel (a run with breakage), the window's product is its blocks'.
     let with_product = dir.join("product.mcap");
     record_blocks(&with_product, true, true);
-    let late = summary_over_window(&with_product, 0.5, None).unwrap();
+    let late = summary_over_window(&[&with_product], 0.5, None).unwrap();
     assert!((late.product_passing_45um_percent.unwrap() - 25.0).abs() < 1e-12);
     assert_eq!(late.product_passing_45um_percent_by_bin[0], Some(25.0));
     assert_eq!(late.product_passing_45um_percent_by_bin[1], None);
@@ -691,7 +691,7 @@ fn the_bed_in_the_nip_of_a_recorded_lattice() {
     recorder.finish().unwrap();
 
     let out = dir.join("report");
-    write_report(&recording, &out).unwrap();
+    write_report(&[&recording], &out).unwrap();
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("over 2 particle snapshots"), "{md}");
     assert!(

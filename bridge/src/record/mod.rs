@@ -44,6 +44,7 @@
 mod compare;
 mod error;
 mod info;
+mod parts;
 mod read;
 mod scalar;
 pub mod scene;
@@ -52,11 +53,12 @@ mod writer;
 pub use compare::{first_difference, Difference, DifferenceKind};
 pub use error::RecordError;
 pub use info::{info, AttachmentInfo, ChannelInfo, MetadataInfo, RecordingInfo};
+pub use parts::RunParts;
 pub use read::{read_particle_snapshots, read_scalar_channels, ParticleSnapshot, ScalarSeries};
 pub use writer::{
     LogLevel, RecordSummary, Recorder, RunAttachment, RunMetadata, ScalarChannel, Transform,
-    CHUNK_SIZE_BYTES, RUN_METADATA_NAME, SCALAR_CHANNEL_KIND, SCALAR_CHANNEL_KIND_KEY, TOPIC_LOG,
-    TOPIC_PARTICLES, TOPIC_SCENE, TOPIC_TF,
+    CHUNK_SIZE_BYTES, RESUMED_FROM_KEY, RUN_METADATA_NAME, SCALAR_CHANNEL_KIND,
+    SCALAR_CHANNEL_KIND_KEY, SCENE_KEY, TOPIC_LOG, TOPIC_PARTICLES, TOPIC_SCENE, TOPIC_TF,
 };
 
 /// Foxglove's well-known message types (`SceneUpdate`, `SceneEntity`, `CubePrimitive`, …), as

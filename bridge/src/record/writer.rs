@@ -22,6 +22,14 @@ pub const CHUNK_SIZE_BYTES: u64 = 256 * 1024;
 /// Name of the MCAP Metadata record that holds [`RunMetadata::entries`].
 pub const RUN_METADATA_NAME: &str = "run";
 
+/// The key, in the [`RUN_METADATA_NAME`] record, of the scene as it ran (TOML, overrides
+/// applied).
+pub const SCENE_KEY: &str = "scene";
+
+/// The key, in the [`RUN_METADATA_NAME`] record of a run resumed from a checkpoint, of the
+/// checkpoint and its time (`FILE at t = T s`); the run's first message is at that time.
+pub const RESUMED_FROM_KEY: &str = "resumed_from";
+
 /// Topic of the `foxglove.FrameTransforms` messages written by [`Recorder::write_transforms`].
 pub const TOPIC_TF: &str = "/tf";
 /// Topic of the `foxglove.SceneUpdate` messages written by [`Recorder::write_scene`].

@@ -16,7 +16,9 @@ mod window;
 use std::path::{Path, PathBuf};
 
 use crate::machine::MachineSummary;
-use crate::record::{self, RecordError, RecordingInfo, ScalarSeries, RUN_METADATA_NAME};
+use crate::record::{
+    self, RecordError, RecordingInfo, RunParts, ScalarSeries, RUN_METADATA_NAME, SCENE_KEY,
+};
 use nip::NipProfile;
 use plot::{Curve, LinePlot};
 pub use window::summary_over_window;
@@ -120,31 +122,40 @@ pub enum ReportError {
     },
 }
 
-/// Reads the machine run recorded in `recording` and writes its report into `out_dir` (created
+/// Reads the machine run recorded in `recordings` and writes its report into `out_dir` (created
 /// if needed, files of an earlier report replaced): the plots and `summary.md` of
 /// [`REPORT_FILES`]. Returns the paths written, in that order.
+///
+/// `recordings` is the run's recording or, for a run resumed from checkpoints, its parts' in the
+/// order they ran ([`RunParts`]): the time series and snapshots are the whole run's, the summary
+/// the last part's (a resumed run's summary is the whole run's).
 ///
 /// A recording without the machine summary (a run that failed) still gets its time series
 /// plotted, unshaded, empty profile plots, and a `summary.md` saying that the summary is
 /// missing. Sensor fields that are missing are left out of the plots.
-pub fn write_report(recording: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
+pub fn write_report(
+    recordings: &[impl AsRef<Path>],
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>, ReportError> {
+    let run = RunParts::open(recordings)?;
+    let info = run.last();
+    let recording = info.path.as_path();
     let not_a_machine_run = || ReportError::NotAMachineRun {
         path: recording.to_path_buf(),
     };
-    let info = record::info(recording)?;
     if info.channel(SENSORS_TOPIC).is_none() {
         return Err(not_a_machine_run());
     }
-    let channels = record::read_scalar_channels(recording)?;
+    let channels = run.scalar_channels()?;
     let sensors = channels.get(SENSORS_TOPIC).ok_or_else(not_a_machine_run)?;
-    let summary = machine_summary(recording, &info)?;
+    let summary = machine_summary(recording, info)?;
 
     std::fs::create_dir_all(out_dir).map_err(|source| ReportError::Io {
         path: out_dir.to_path_buf(),
         action: "creating the output folder",
         source,
     })?;
-    let nip = nip_measurement(recording, &info, sensors, summary.as_ref().ok())?;
+    let nip = nip_measurement(&run, sensors, summary.as_ref().ok())?;
     let plots = plots(sensors, summary.as_ref().ok(), nip.as_ref().ok());
     let mut written = Vec::with_capacity(REPORT_FILES.len());
     for (name, plot) in REPORT_FILES.iter().zip(&plots) {
@@ -157,7 +168,7 @@ pub fn write_report(recording: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Re
         written.push(path);
     }
     let path = out_dir.join(REPORT_FILES[6]);
-    write(&path, &summary_markdown(recording, &info, &summary, &nip))?;
+    write(&path, &summary_markdown(&run, &summary, &nip))?;
     written.push(path);
     Ok(written)
 }
@@ -209,8 +220,7 @@ struct NipMeasurement {
 /// The bed in the nip, from the particle snapshots of the steady window and the rolls of the
 /// recorded scene; `Err` with the reason it cannot be measured.
 fn nip_measurement(
-    recording: &Path,
-    info: &RecordingInfo,
+    parts: &RunParts,
     sensors: &ScalarSeries,
     summary: Option<&MachineSummary>,
 ) -> Result<Result<NipMeasurement, String>, ReportError> {
@@ -219,8 +229,8 @@ fn nip_measurement(
             "there is no machine summary, so no steady window".into()
         ));
     };
-    let run = info.metadata_record(RUN_METADATA_NAME);
-    let Some(scene_text) = run.and_then(|r| r.entries.get("scene")) else {
+    let run = parts.last().metadata_record(RUN_METADATA_NAME);
+    let Some(scene_text) = run.and_then(|r| r.entries.get(SCENE_KEY)) else {
         return Ok(Err(format!(
             "the recording's {RUN_METADATA_NAME:?} metadata has no scene"
         )));
@@ -237,11 +247,8 @@ fn nip_measurement(
         return Ok(Err(format!("the sensors on {SENSORS_TOPIC} have no gap_m")));
     };
     let ns = |t_s: f64| (t_s * 1e9).round().max(0.0) as u64;
-    let snapshots = record::read_particle_snapshots(
-        recording,
-        ns(summary.steady_start_s),
-        ns(summary.steady_end_s),
-    )?;
+    let snapshots =
+        parts.particle_snapshots(ns(summary.steady_start_s), ns(summary.steady_end_s))?;
     if snapshots.is_empty() || gaps_m.is_empty() {
         return Ok(Err(
             "the recording has no particle snapshots in the steady window (see \
@@ -462,16 +469,19 @@ fn plots(
 
 /// The text of `summary.md`.
 fn summary_markdown(
-    recording: &Path,
-    info: &RecordingInfo,
+    parts: &RunParts,
     summary: &Result<MachineSummary, String>,
     nip: &Result<NipMeasurement, String>,
 ) -> String {
-    let name = recording.file_name().map_or_else(
-        || recording.display().to_string(),
-        |n| n.to_string_lossy().into_owned(),
-    );
-    let mut md = format!("# HPGR machine run: `{name}`\n\n");
+    let mut md = format!("# HPGR machine run: `{}`\n\n", parts.name());
+    if parts.parts().len() > 1 {
+        md.push_str(&format!(
+            "Recorded in {} parts, each resumed from its checkpoint where the one before \
+             stopped.\n\n",
+            parts.parts().len()
+        ));
+    }
+    let info = parts.last();
     if !info.finished {
         if let Some(note) = &info.note {
             md.push_str(&format!("Note: {note}.\n\n"));

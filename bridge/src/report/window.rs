@@ -1,14 +1,15 @@
-//! `hpgr summary F.mcap --from-s A [--to-s B]`: a machine run's summary over a window of its
+//! `hpgr summary F.mcap… --from-s A [--to-s B]`: a machine run's summary over a window of its
 //! recorded sensor blocks that the user chooses, e.g. each half of the steady window to see how
 //! far the figures move within it.
 //!
 //! The blocks are read back from `/machine/sensors`, the profile channels and, with breakage,
 //! `/machine/product` (each message is one block, logged at its end; a block starts where the
-//! one before it ended). The machine (roll diameter, length, speed, profile bins) and the
-//! whole-run masses come from the recording's machine summary; for a run that did not finish
-//! (killed, or still running), the machine comes from the layout in the run's metadata
-//! (written at its start) and the masses are unknown (NaN). A recording without the product channel (made before it was
-//! recorded) gives a summary without the product's size.
+//! one before it ended), over all the parts of a run resumed from checkpoints. The machine
+//! (roll diameter, length, speed, profile bins) and the whole-run masses come from the last
+//! part's machine summary; for a run that did not finish (killed, or still running), the
+//! machine comes from the layout in the run's metadata (written at its start) and the masses
+//! are unknown (NaN). A recording without the product channel (made before it was recorded)
+//! gives a summary without the product's size.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -19,7 +20,7 @@ use super::{
 };
 use crate::machine::steady::{summarise_window, worst_change};
 use crate::machine::{MachineSummary, SensorBlock, SENSOR_FIELDS};
-use crate::record::{self, ScalarSeries, RUN_METADATA_NAME};
+use crate::record::{RunParts, ScalarSeries, RUN_METADATA_NAME};
 
 /// The recorded profile channels, in the order of [`SensorBlock`]'s profiles.
 const PROFILE_TOPICS: [&str; 3] = [
@@ -28,14 +29,21 @@ const PROFILE_TOPICS: [&str; 3] = [
     FLOW_PROFILE_TOPIC,
 ];
 
-/// The summary of the machine run recorded in `recording` over the sensor blocks whose middle
+/// The summary of the machine run recorded in `recordings` over the sensor blocks whose middle
 /// lies within `[from_s, to_s]` (to the last block when `to_s` is `None`), s. Its note gives the
 /// window and how much the gap, the power and the throughput change between its halves.
+///
+/// `recordings` is the run's recording or, for a run resumed from checkpoints, its parts' in the
+/// order they ran ([`RunParts`]): the blocks are the whole run's, the machine and the whole-run
+/// masses the last part's.
 pub fn summary_over_window(
-    recording: &Path,
+    recordings: &[impl AsRef<Path>],
     from_s: f64,
     to_s: Option<f64>,
 ) -> Result<MachineSummary, ReportError> {
+    let run = RunParts::open(recordings)?;
+    let info = run.last();
+    let recording = info.path.as_path();
     let window_error = |reason: String| ReportError::Window {
         path: recording.to_path_buf(),
         reason,
@@ -46,10 +54,9 @@ pub fn summary_over_window(
             "the window {from_s}–{to_s} s is empty: its end must be later than its start"
         )));
     }
-    let info = record::info(recording)?;
     // A run that did not finish has no summary: its machine is the one recorded at its start,
     // and its whole-run masses are unknown.
-    let (machine, finished) = match machine_summary(recording, &info)? {
+    let (machine, finished) = match machine_summary(recording, info)? {
         Ok(machine) => (machine, true),
         Err(_) => {
             let layout = info
@@ -71,7 +78,7 @@ pub fn summary_over_window(
             (machine, false)
         }
     };
-    let channels = record::read_scalar_channels(recording)?;
+    let channels = run.scalar_channels()?;
     let blocks = sensor_blocks(&channels).map_err(&window_error)?;
     // A block belongs to the window its middle lies in, so that times rounded to a few
     // milliseconds still pick whole blocks (they are about 10 ms long).
