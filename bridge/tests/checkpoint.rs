@@ -163,7 +163,7 @@ fn assert_resumes_bit_for_bit(
 
 /// The recordings `split.mcap` and `resumed.mcap` in `dir`, the parts of a run split at
 /// `split_s`, read as `straight.mcap`, the run never split: the same summary over a window that
-/// spans the split, and the same plots of the whole run; given in another order or with a
+/// spans the split, and the same report of the whole run; given in another order or with a
 /// stretch of the run missing, they are refused.
 fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s: f64) {
     use hpgr_bridge::report::{summary_over_window, write_report};
@@ -211,6 +211,7 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
         "throughput.svg",
         "force_profile.svg",
         "flow_profile.svg",
+        "nip_solid_fraction.svg",
     ] {
         assert!(
             std::fs::read(straight_report.join(plot)).unwrap()
@@ -223,10 +224,25 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
             "{plot} of the straight run cut at the split and the resumed part differs"
         );
     }
-    let md = std::fs::read_to_string(parts_report.join("summary.md")).unwrap();
+    // The same summary.md below its title: the window's table and the bed in the nip, whose
+    // snapshots at the split (a resumed part records one as it starts) are the straight run's.
+    let body = |report: &Path| {
+        let md = std::fs::read_to_string(report.join("summary.md")).unwrap();
+        let at = md.find("## Summary").expect("summary.md has its summary");
+        (md[..at].to_string(), md[at..].to_string())
+    };
+    let (straight_title, straight_body) = body(&straight_report);
+    let (parts_title, parts_body) = body(&parts_report);
     assert!(
-        md.contains("split.mcap + resumed.mcap") && md.contains("2 parts"),
-        "{md}"
+        straight_body.contains("snapshots of the steady window"),
+        "{straight_body}"
+    );
+    assert_eq!(straight_body, parts_body);
+    assert_eq!(straight_body, body(&past_report).1);
+    assert!(!straight_title.contains("parts"), "{straight_title}");
+    assert!(
+        parts_title.contains("split.mcap + resumed.mcap") && parts_title.contains("2 parts"),
+        "{parts_title}"
     );
 
     // The command line takes the parts too.
@@ -251,6 +267,8 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
     };
     let e = refused(&[&resumed, &split]);
     assert!(e.contains("split.mcap") && e.contains("resumed run"), "{e}");
+    let e = refused(&[&resumed, &resumed]);
+    assert!(e.contains("not after the part before starts"), "{e}");
     let e = refused(&[&split, &straight]);
     assert!(
         e.contains("straight.mcap") && e.contains("resumed run"),
@@ -296,7 +314,9 @@ fn a_breaking_pure_dem_run_resumes_bit_for_bit() {
 /// unit's serialized world, the master, the sensors' block in progress and blocks so far.
 #[test]
 fn a_coupled_machine_run_resumes_bit_for_bit() {
-    let args = NARROW_PILOT_ARGS;
+    // Particle snapshots every 10 ms, so that the report's window has some.
+    let mut args = NARROW_PILOT_ARGS.to_vec();
+    args.extend(["--set", "recording.particles_interval_s=0.01"]);
     // The split where a coupling step of the straight run ends: H is fixed from the release
     // on (the step before the release ends at it), as a run's last step ends at its --until.
     let split_s = |straight: &Value| {

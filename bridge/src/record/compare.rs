@@ -71,9 +71,7 @@ impl Difference {
 }
 
 fn seconds(ns: Option<u64>) -> String {
-    ns.map_or("?".into(), |ns| {
-        format!("{}.{:09} s", ns / 1_000_000_000, ns % 1_000_000_000)
-    })
+    ns.map_or("?".into(), |ns| format!("{} s", super::info::seconds(ns)))
 }
 
 impl fmt::Display for Difference {

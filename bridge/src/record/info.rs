@@ -119,8 +119,8 @@ pub fn info(path: &Path) -> Result<RecordingInfo, RecordError> {
     from_scan(path, size)
 }
 
-/// A file in the units `hpgr info` prints: s with 9 decimals.
-fn seconds(time_ns: u64) -> String {
+/// A time `time_ns` (ns) as `hpgr info` prints it: seconds with 9 decimals, exact.
+pub(super) fn seconds(time_ns: u64) -> String {
     format!("{}.{:09}", time_ns / 1_000_000_000, time_ns % 1_000_000_000)
 }
 

@@ -10,33 +10,36 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use super::info::seconds;
 use super::{
     info, read_particle_snapshots, read_scalar_channels, ParticleSnapshot, RecordError,
     RecordingInfo, ScalarSeries, RESUMED_FROM_KEY, RUN_METADATA_NAME, SCENE_KEY,
 };
+use crate::scene::SceneDifference;
 
 /// The recordings of one run's parts, in the order they ran, checked to follow each other.
 #[derive(Debug, Clone)]
 pub struct RunParts {
     /// Each part's recording.
     infos: Vec<RecordingInfo>,
-    /// The time each part after the first takes over from the one before, ns (its first
-    /// message's).
+    /// The time each part after the first takes over from the one before (its first
+    /// message's), ns.
     takeover_ns: Vec<u64>,
 }
 
 impl RunParts {
-    /// Opens the recordings at `paths`, the parts of one run in the order they ran. Each part
-    /// after the first must be a resumed run's (`resumed_from` in its run metadata) of the same
-    /// scene, taking over after the part before starts and no later than it ends, so that no
-    /// stretch of the run is missing.
+    /// Opens the recordings at `paths`, the parts of one run in the order they ran; one
+    /// recording is a run in one part. Each part after the first must be a resumed run's
+    /// (`resumed_from` in its run metadata) of the same scene (as TOML), starting after the
+    /// part before starts and no later than it ends, so that no stretch of the run is missing.
+    /// A part that was not finished (its process killed) must reach past that start, as its
+    /// messages at its last time may be cut.
+    ///
+    /// # Panics
+    ///
+    /// If `paths` is empty.
     pub fn open(paths: &[impl AsRef<Path>]) -> Result<Self, RecordError> {
-        if paths.is_empty() {
-            return Err(RecordError::format(
-                Path::new(""),
-                "no recording given: a run needs at least one",
-            ));
-        }
+        assert!(!paths.is_empty(), "a run has at least one part");
         let infos = paths
             .iter()
             .map(|p| info(p.as_ref()))
@@ -45,8 +48,9 @@ impl RunParts {
             i.metadata_record(RUN_METADATA_NAME)
                 .and_then(|run| run.entries.get(SCENE_KEY))
                 .cloned()
+                .unwrap_or_default()
         };
-        let mut takeover_ns = Vec::with_capacity(infos.len().saturating_sub(1));
+        let mut takeover_ns = Vec::with_capacity(infos.len() - 1);
         for pair in infos.windows(2) {
             let (before, part) = (&pair[0], &pair[1]);
             let refuse = |reason: String| {
@@ -67,33 +71,44 @@ impl RunParts {
                      no {RESUMED_FROM_KEY}); give the parts in the order they ran"
                 ));
             }
-            if scene(part) != scene(before) {
-                return refuse("it records another scene".into());
+            if let Some(d) = SceneDifference::between(&scene(before), &scene(part)) {
+                return refuse(format!(
+                    "it records another scene: line {} of the scenes written as TOML is {} \
+                     there and {} here",
+                    d.line,
+                    d.first_line(),
+                    d.second_line()
+                ));
             }
             let Some(start_ns) = part.start_time_ns else {
                 return refuse("it has no messages".into());
             };
-            let seconds = |ns: u64| format!("{:.9} s", ns as f64 * 1e-9);
-            match (before.start_time_ns, before.end_time_ns) {
-                (Some(from), _) if start_ns <= from => {
-                    return refuse(format!(
-                        "it starts at {}, not after the part before starts ({}); give the \
-                         parts in the order they ran",
-                        seconds(start_ns),
-                        seconds(from)
-                    ))
-                }
-                (Some(_), Some(to)) if to < start_ns => {
-                    return refuse(format!(
-                        "the part before is recorded to {} only and this one starts at {}: \
-                         the steps between are in neither (was a part left out, or was the \
-                         process before killed before it recorded them?)",
-                        seconds(to),
-                        seconds(start_ns)
-                    ))
-                }
-                (None, _) | (_, None) => return refuse("the part before has no messages".into()),
-                _ => {}
+            let (Some(before_start_ns), Some(before_end_ns)) =
+                (before.start_time_ns, before.end_time_ns)
+            else {
+                return refuse("the part before has no messages".into());
+            };
+            if start_ns <= before_start_ns {
+                return refuse(format!(
+                    "it starts at {} s, not after the part before starts ({} s); give the parts \
+                     in the order they ran",
+                    seconds(start_ns),
+                    seconds(before_start_ns)
+                ));
+            }
+            if before_end_ns < start_ns || (!before.finished && before_end_ns == start_ns) {
+                return refuse(format!(
+                    "the part before is recorded to {} s{} and this one starts at {} s: the \
+                     steps between are in neither (was a part left out, or was the process \
+                     before killed before it recorded them?)",
+                    seconds(before_end_ns),
+                    if before.finished {
+                        ""
+                    } else {
+                        ", perhaps not wholly (it was not finished)"
+                    },
+                    seconds(start_ns)
+                ));
             }
             takeover_ns.push(start_ns);
         }
@@ -106,13 +121,13 @@ impl RunParts {
         self.infos.last().expect("a run has at least one part")
     }
 
-    /// Each part's recording, in the order they ran.
-    pub fn parts(&self) -> &[RecordingInfo] {
-        &self.infos
+    /// How many parts the run was recorded in.
+    pub fn part_count(&self) -> usize {
+        self.infos.len()
     }
 
     /// The parts' file names, joined by " + " (for titles and messages).
-    pub fn name(&self) -> String {
+    pub fn file_names(&self) -> String {
         let names: Vec<String> = self
             .infos
             .iter()
@@ -134,41 +149,38 @@ impl RunParts {
         for (part, &takeover_ns) in self.infos[1..].iter().zip(&self.takeover_ns) {
             let next = read_scalar_channels(&part.path)?;
             for (topic, series) in &mut run {
-                let next_first = next.get(topic).and_then(|s| s.times_ns.first().copied());
+                let next_first_ns = next.get(topic).and_then(|s| s.times_ns.first().copied());
                 let kept = series
                     .times_ns
                     .iter()
-                    .take_while(|&&t| kept_before_takeover(t, takeover_ns, next_first))
+                    .take_while(|&&t| kept_before_takeover(t, takeover_ns, next_first_ns))
                     .count();
                 series.times_ns.truncate(kept);
                 series.rows.truncate(kept);
             }
             for (topic, series) in next {
-                match run.get_mut(&topic) {
-                    None => {
-                        run.insert(topic, series);
-                    }
-                    Some(earlier) => {
-                        if earlier.message_type != series.message_type
-                            || earlier.field_names != series.field_names
-                        {
-                            return Err(RecordError::Decode {
-                                path: part.path.clone(),
-                                topic,
-                                reason: format!(
-                                    "the channel's message type or fields differ from the part \
-                                     before's ({} with {} fields, here {} with {})",
-                                    earlier.message_type,
-                                    earlier.field_names.len(),
-                                    series.message_type,
-                                    series.field_names.len()
-                                ),
-                            });
-                        }
-                        earlier.times_ns.extend(series.times_ns);
-                        earlier.rows.extend(series.rows);
-                    }
+                let Some(earlier) = run.get_mut(&topic) else {
+                    run.insert(topic, series);
+                    continue;
+                };
+                if earlier.message_type != series.message_type
+                    || earlier.field_names != series.field_names
+                {
+                    return Err(RecordError::Decode {
+                        path: part.path.clone(),
+                        topic,
+                        reason: format!(
+                            "the channel's message type or fields differ from the part before's \
+                             ({} with {} fields there, {} with {} here)",
+                            earlier.message_type,
+                            earlier.field_names.len(),
+                            series.message_type,
+                            series.field_names.len()
+                        ),
+                    });
                 }
+                earlier.times_ns.extend(series.times_ns);
+                earlier.rows.extend(series.rows);
             }
         }
         Ok(run)
@@ -182,15 +194,21 @@ impl RunParts {
         from_ns: u64,
         to_ns: u64,
     ) -> Result<Vec<ParticleSnapshot>, RecordError> {
+        // Each part's up to its successor's takeover only, so that what the next part ran
+        // again is not decoded.
         let per_part = self
             .infos
             .iter()
-            .map(|i| read_particle_snapshots(&i.path, from_ns, to_ns))
+            .enumerate()
+            .map(|(k, i)| {
+                let until_ns = self.takeover_ns.get(k).map_or(to_ns, |&t| t.min(to_ns));
+                read_particle_snapshots(&i.path, from_ns, until_ns)
+            })
             .collect::<Result<Vec<_>, _>>()?;
         let mut run = Vec::new();
         for (k, snapshots) in per_part.iter().enumerate() {
-            let takeover = self.takeover_ns.get(k).copied();
-            let next_first = per_part
+            let takeover_ns = self.takeover_ns.get(k).copied();
+            let next_first_ns = per_part
                 .get(k + 1)
                 .and_then(|s| s.first())
                 .map(|s| s.time_ns);
@@ -198,7 +216,8 @@ impl RunParts {
                 snapshots
                     .iter()
                     .filter(|s| {
-                        takeover.is_none_or(|t| kept_before_takeover(s.time_ns, t, next_first))
+                        takeover_ns
+                            .is_none_or(|t| kept_before_takeover(s.time_ns, t, next_first_ns))
                     })
                     .cloned(),
             );
@@ -212,4 +231,140 @@ impl RunParts {
 /// takeover always, at it only when the next part has none there.
 fn kept_before_takeover(time_ns: u64, takeover_ns: u64, next_first_ns: Option<u64>) -> bool {
     time_ns < takeover_ns || (time_ns == takeover_ns && next_first_ns != Some(takeover_ns))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use super::*;
+    use crate::record::{Recorder, RunMetadata};
+
+    const SCENE: &str = "# the scene\n[simulation]\nduration_s = 1.0\n";
+
+    /// A fresh folder for one test.
+    fn test_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("hpgr-parts-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// Records `file` in `dir`: the run metadata with `scene` (and `resumed_from` when
+    /// `resumed`), and on channel `/x` with `fields` one message per ms over `from_ms..to_ms`,
+    /// its values the time in ms plus 1000 × the place of the file name's first letter in the
+    /// alphabet (a: 0, b: 1000…), to tell the parts apart.
+    fn part(
+        dir: &Path,
+        file: &str,
+        scene: &str,
+        resumed: bool,
+        fields: &[&str],
+        from_ms: u64,
+        to_ms: u64,
+    ) -> PathBuf {
+        let path = dir.join(file);
+        let mut metadata = RunMetadata::new();
+        metadata.insert(SCENE_KEY, scene);
+        if resumed {
+            metadata.insert(
+                RESUMED_FROM_KEY,
+                format!("c.ckpt at t = {} s", from_ms as f64 * 1e-3),
+            );
+        }
+        let mut recorder = Recorder::create(&path, &metadata).unwrap();
+        let channel = recorder.add_scalar_channel("/x", fields).unwrap();
+        let tag = f64::from(file.as_bytes()[0] - b'a') * 1000.0;
+        for ms in from_ms..to_ms {
+            let values = vec![tag + ms as f64; fields.len()];
+            recorder
+                .write_scalars(channel, ms * 1_000_000, &values)
+                .unwrap();
+        }
+        recorder.finish().unwrap();
+        path
+    }
+
+    #[test]
+    fn parts_join_at_each_takeover_the_later_part_winning_at_the_seam() {
+        let dir = test_dir("join");
+        let a = part(&dir, "a.mcap", SCENE, false, &["v"], 0, 10);
+        // Resumed at 6 ms (a ran on to 9 ms, as a process killed after its checkpoint).
+        let b = part(&dir, "b.mcap", SCENE, true, &["v"], 6, 12);
+        // Resumed at 11 ms, b's last message: c's wins. Its scene has another comment, the
+        // same TOML.
+        let c = part(
+            &dir,
+            "c.mcap",
+            &SCENE.replace("the scene", "same"),
+            true,
+            &["v"],
+            11,
+            15,
+        );
+        let run = RunParts::open(&[&a, &b, &c]).unwrap();
+        assert_eq!(run.part_count(), 3);
+        assert_eq!(run.file_names(), "a.mcap + b.mcap + c.mcap");
+        let x = &run.scalar_channels().unwrap()["/x"];
+        let ms: Vec<u64> = (0..15).collect();
+        assert_eq!(
+            x.times_ns,
+            ms.iter().map(|m| m * 1_000_000).collect::<Vec<_>>()
+        );
+        let part_tag = |m: u64| match m {
+            0..6 => 0.0,
+            6..11 => 1000.0,
+            _ => 2000.0,
+        };
+        let expected: Vec<f64> = ms.iter().map(|&m| part_tag(m) + m as f64).collect();
+        assert_eq!(x.column("v").unwrap(), expected);
+        // One part is the recording as it is.
+        let alone = RunParts::open(&[&a]).unwrap().scalar_channels().unwrap();
+        assert_eq!(alone, read_scalar_channels(&a).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn parts_that_do_not_follow_each_other_are_refused_saying_why() {
+        let dir = test_dir("refused");
+        let a = part(&dir, "a.mcap", SCENE, false, &["v"], 0, 10);
+        let b = part(&dir, "b.mcap", SCENE, true, &["v"], 6, 12);
+        let refused = |paths: &[&PathBuf]| RunParts::open(paths).unwrap_err().to_string();
+        let e = refused(&[&b, &a]);
+        assert!(
+            e.contains("a.mcap") && e.contains("not a resumed run's"),
+            "{e}"
+        );
+        let e = refused(&[&b, &b]);
+        assert!(e.contains("not after the part before starts"), "{e}");
+        let late = part(&dir, "late.mcap", SCENE, true, &["v"], 11, 20);
+        let e = refused(&[&a, &late]);
+        assert!(
+            e.contains("late.mcap") && e.contains("a.mcap") && e.contains("in neither"),
+            "{e}"
+        );
+        let other = part(
+            &dir,
+            "other.mcap",
+            &SCENE.replace("1.0", "2.0"),
+            true,
+            &["v"],
+            6,
+            12,
+        );
+        let e = refused(&[&a, &other]);
+        assert!(
+            e.contains("another scene") && e.contains("`duration_s = 2.0`"),
+            "{e}"
+        );
+        // A channel with other fields in a later part.
+        let fields = part(&dir, "fields.mcap", SCENE, true, &["v", "w"], 6, 12);
+        let run = RunParts::open(&[&a, &fields]).unwrap();
+        let e = run.scalar_channels().unwrap_err().to_string();
+        assert!(
+            e.contains("fields.mcap") && e.contains("/x") && e.contains("differ"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -473,12 +473,12 @@ fn summary_markdown(
     summary: &Result<MachineSummary, String>,
     nip: &Result<NipMeasurement, String>,
 ) -> String {
-    let mut md = format!("# HPGR machine run: `{}`\n\n", parts.name());
-    if parts.parts().len() > 1 {
+    let mut md = format!("# HPGR machine run: `{}`\n\n", parts.file_names());
+    if parts.part_count() > 1 {
         md.push_str(&format!(
-            "Recorded in {} parts, each resumed from its checkpoint where the one before \
-             stopped.\n\n",
-            parts.parts().len()
+            "Recorded in {} parts, each after the first resumed from a checkpoint of the one \
+             before.\n\n",
+            parts.part_count()
         ));
     }
     let info = parts.last();

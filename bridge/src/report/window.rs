@@ -41,19 +41,32 @@ pub fn summary_over_window(
     from_s: f64,
     to_s: Option<f64>,
 ) -> Result<MachineSummary, ReportError> {
+    let to_s = to_s.unwrap_or(f64::INFINITY);
+    if to_s <= from_s {
+        return Err(ReportError::Window {
+            path: recordings
+                .last()
+                .expect("a run has at least one part")
+                .as_ref()
+                .to_path_buf(),
+            reason: format!(
+                "the window {from_s}–{to_s} s is empty: its end must be later than its start"
+            ),
+        });
+    }
     let run = RunParts::open(recordings)?;
     let info = run.last();
     let recording = info.path.as_path();
+    // The last part's file, and with several parts the run's blocks are all of theirs.
+    let parts_note = if run.part_count() > 1 {
+        format!(" (the run's parts: {})", run.file_names())
+    } else {
+        String::new()
+    };
     let window_error = |reason: String| ReportError::Window {
         path: recording.to_path_buf(),
-        reason,
+        reason: reason + &parts_note,
     };
-    let to_s = to_s.unwrap_or(f64::INFINITY);
-    if to_s <= from_s {
-        return Err(window_error(format!(
-            "the window {from_s}–{to_s} s is empty: its end must be later than its start"
-        )));
-    }
     // A run that did not finish has no summary: its machine is the one recorded at its start,
     // and its whole-run masses are unknown.
     let (machine, finished) = match machine_summary(recording, info)? {

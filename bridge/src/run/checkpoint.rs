@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use super::{Impulses, RunError};
 use crate::machine::sensors::SensorsState;
 use crate::machine::SensorBlock;
+use crate::scene::SceneDifference;
 
 /// The first bytes of every checkpoint file; the last is the format's version. The body is not
 /// self-describing ([`state_bytes`]): raise the version with any change to the state types it
@@ -46,21 +47,14 @@ impl RunIdentity {
     pub fn difference(&self, other: &RunIdentity) -> Option<String> {
         // The scenes as they ran (the files' text, or with --set the TOML written again),
         // compared as TOML: comments and layout aside.
-        let (mine, theirs) = (normalized_toml(&self.scene), normalized_toml(&other.scene));
-        if mine != theirs {
-            let (mine, theirs): (Vec<&str>, Vec<&str>) =
-                (mine.lines().collect(), theirs.lines().collect());
-            let k = (0..mine.len().max(theirs.len()))
-                .find(|&k| mine.get(k) != theirs.get(k))
-                .unwrap_or(0);
-            let line = |l: Option<&&str>| l.map_or("(none)".into(), |l| format!("`{l}`"));
+        if let Some(d) = SceneDifference::between(&self.scene, &other.scene) {
             return Some(format!(
                 "its scene differs from this one at line {} of the scene written as TOML: {} \
                  there, {} here. The scene file and every --set must be those of the run that \
                  wrote it",
-                k + 1,
-                line(mine.get(k)),
-                line(theirs.get(k))
+                d.line,
+                d.first_line(),
+                d.second_line()
             ));
         }
         if self.quick != other.quick {
@@ -87,14 +81,6 @@ impl RunIdentity {
         }
         None
     }
-}
-
-/// `text` written again from its TOML table (in its keys' order), or as it is if it is not TOML.
-fn normalized_toml(text: &str) -> String {
-    text.parse::<toml::Table>()
-        .ok()
-        .and_then(|t| toml::to_string(&t).ok())
-        .unwrap_or_else(|| text.to_string())
 }
 
 /// Counters at the start of the whole run (before its first checkpoint), so that the summary of

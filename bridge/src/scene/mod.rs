@@ -17,6 +17,60 @@ pub use coupling::{CoupledScene, MbdChoice};
 pub use overrides::SceneOverride;
 pub use schema::SceneFile;
 
+/// Where two scenes' texts differ as TOML: comments and layout aside, the order of keys kept.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SceneDifference {
+    /// The first line that differs in the scenes written again as TOML, 1-based.
+    pub line: usize,
+    /// That line of the first scene, or `None` where it has no such line.
+    pub first: Option<String>,
+    /// That line of the second scene, or `None` where it has no such line.
+    pub second: Option<String>,
+}
+
+impl SceneDifference {
+    /// How two scene texts differ, or `None` if they are the same TOML. A text that is not TOML
+    /// is compared as it is.
+    pub fn between(first: &str, second: &str) -> Option<Self> {
+        let (first, second) = (normalized_toml(first), normalized_toml(second));
+        if first == second {
+            return None;
+        }
+        let (first, second): (Vec<&str>, Vec<&str>) =
+            (first.lines().collect(), second.lines().collect());
+        let k = (0..first.len().max(second.len()))
+            .find(|&k| first.get(k) != second.get(k))
+            .unwrap_or(0);
+        Some(Self {
+            line: k + 1,
+            first: first.get(k).map(|l| l.to_string()),
+            second: second.get(k).map(|l| l.to_string()),
+        })
+    }
+
+    /// `line` of the first scene, quoted, or "(none)".
+    pub fn first_line(&self) -> String {
+        quoted_line(self.first.as_deref())
+    }
+
+    /// `line` of the second scene, quoted, or "(none)".
+    pub fn second_line(&self) -> String {
+        quoted_line(self.second.as_deref())
+    }
+}
+
+fn quoted_line(line: Option<&str>) -> String {
+    line.map_or("(none)".into(), |l| format!("`{l}`"))
+}
+
+/// `text` written again from its TOML table (in its keys' order), or as it is if it is not TOML.
+fn normalized_toml(text: &str) -> String {
+    text.parse::<toml::Table>()
+        .ok()
+        .and_then(|t| toml::to_string(&t).ok())
+        .unwrap_or_else(|| text.to_string())
+}
+
 /// Name of the implicit fixed body that walls belong to by default.
 pub const FRAME_BODY: &str = "frame";
 
