@@ -166,7 +166,7 @@ fn assert_resumes_bit_for_bit(
 /// spans the split, and the same report of the whole run; given in another order or with a
 /// stretch of the run missing, they are refused.
 fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s: f64) {
-    use hpgr_bridge::report::{summary_over_window, write_report};
+    use hpgr_bridge::report::{summary_over_window, write_report, REPORT_FILES};
     let (straight, split, resumed) = (
         dir.join("straight.mcap"),
         dir.join("split.mcap"),
@@ -205,14 +205,7 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
     write_report(&parts, &parts_report).unwrap();
     let past_report = dir.join("report-past");
     write_report(&past_the_checkpoint, &past_report).unwrap();
-    for plot in [
-        "gap.svg",
-        "power.svg",
-        "throughput.svg",
-        "force_profile.svg",
-        "flow_profile.svg",
-        "nip_solid_fraction.svg",
-    ] {
+    for plot in REPORT_FILES.iter().filter(|f| f.ends_with(".svg")) {
         assert!(
             std::fs::read(straight_report.join(plot)).unwrap()
                 == std::fs::read(parts_report.join(plot)).unwrap(),
