@@ -3,6 +3,7 @@
 
 mod common;
 
+use std::ffi::{OsStr, OsString};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -18,26 +19,28 @@ fn test_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// `hpgr run SCENE ARGS… EXTRA…`, which must succeed.
-fn hpgr_run(scene: &str, args: &[&str], extra: &[&str]) -> Output {
+/// `hpgr ARGS…`, which must succeed.
+fn hpgr(args: &[impl AsRef<OsStr>]) -> Output {
     let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
-        .arg("run")
-        .arg(scene)
         .args(args)
-        .args(extra)
         .output()
         .unwrap();
+    let shown: Vec<_> = args.iter().map(|a| a.as_ref().to_string_lossy()).collect();
     assert!(
         output.status.success(),
-        "hpgr run {scene} {args:?} {extra:?}: {}",
+        "hpgr {}: {}",
+        shown.join(" "),
         String::from_utf8_lossy(&output.stderr)
     );
     output
 }
 
-/// The arguments `v` as `&str`s.
-fn as_strs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
+/// `hpgr run SCENE ARGS… EXTRA…`, which must succeed.
+fn hpgr_run(scene: &str, args: &[&str], extra: &[impl AsRef<OsStr>]) -> Output {
+    let mut all: Vec<OsString> = vec!["run".into(), scene.into()];
+    all.extend(args.iter().map(OsString::from));
+    all.extend(extra.iter().map(|a| a.as_ref().to_os_string()));
+    hpgr(&all)
 }
 
 fn read_json(path: &Path) -> Value {
@@ -82,50 +85,45 @@ fn assert_resumes_bit_for_bit(
             Vec::new()
         }
     };
-    let (straight_out, split_out, resumed_out) =
-        (out("straight.mcap"), out("split.mcap"), out("resumed.mcap"));
     let end = format!("{end_s:?}");
     let mut straight_args = vec![
-        "--until",
-        &end,
-        "--final-particles",
-        &path("straight.csv"),
-        "--summary",
-        &path("straight.json"),
-    ]
-    .into_iter()
-    .map(String::from)
-    .collect::<Vec<_>>();
-    straight_args.extend(straight_out.iter().cloned());
-    hpgr_run(scene, args, &as_strs(&straight_args));
+        "--until".to_string(),
+        end.clone(),
+        "--final-particles".into(),
+        path("straight.csv"),
+        "--summary".into(),
+        path("straight.json"),
+    ];
+    straight_args.extend(out("straight.mcap"));
+    hpgr_run(scene, args, &straight_args);
     let straight = read_json(Path::new(&path("straight.json")));
     let split_s = split_s(&straight);
     assert!(
         split_s > 0.0 && split_s < end_s,
         "{name}: split at {split_s} s"
     );
-    let split = format!("{split_s:?}");
-    let mut split_args = vec!["--until".to_string(), split, "--checkpoint".into()];
-    split_args.push(path("split.ckpt"));
-    split_args.extend(split_out.iter().cloned());
-    hpgr_run(scene, args, &as_strs(&split_args));
-    let mut resumed_args: Vec<String> = [
-        "--until",
-        &end,
-        "--resume",
-        &path("split.ckpt"),
-        "--checkpoint",
-        &path("end.ckpt"),
-        "--final-particles",
-        &path("resumed.csv"),
-        "--summary",
-        &path("resumed.json"),
-    ]
-    .into_iter()
-    .map(String::from)
-    .collect();
-    resumed_args.extend(resumed_out.iter().cloned());
-    let resumed = hpgr_run(scene, args, &as_strs(&resumed_args));
+    let mut split_args = vec![
+        "--until".to_string(),
+        format!("{split_s:?}"),
+        "--checkpoint".into(),
+        path("split.ckpt"),
+    ];
+    split_args.extend(out("split.mcap"));
+    hpgr_run(scene, args, &split_args);
+    let mut resumed_args = vec![
+        "--until".to_string(),
+        end,
+        "--resume".into(),
+        path("split.ckpt"),
+        "--checkpoint".into(),
+        path("end.ckpt"),
+        "--final-particles".into(),
+        path("resumed.csv"),
+        "--summary".into(),
+        path("resumed.json"),
+    ];
+    resumed_args.extend(out("resumed.mcap"));
+    let resumed = hpgr_run(scene, args, &resumed_args);
     let straight_particles = std::fs::read_to_string(path("straight.csv")).unwrap();
     assert!(
         straight_particles == std::fs::read_to_string(path("resumed.csv")).unwrap(),
@@ -239,17 +237,17 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
     );
 
     // The command line takes the parts too.
-    let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
-        .arg("summary")
-        .args(parts)
-        .args(["--from-s", &from_s.to_string(), "--to-s", &to_s.to_string()])
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let (from, to) = (from_s.to_string(), to_s.to_string());
+    let summary_args: [&OsStr; 7] = [
+        "summary".as_ref(),
+        split.as_ref(),
+        resumed.as_ref(),
+        "--from-s".as_ref(),
+        from.as_ref(),
+        "--to-s".as_ref(),
+        to.as_ref(),
+    ];
+    hpgr(&summary_args);
 
     // Refused: the parts in the wrong order, a part that is not a resumed run's, a stretch of
     // the run missing between two parts. Each error names the part and says why.
@@ -327,7 +325,11 @@ fn a_checkpoint_of_another_run_is_refused() {
     let dir = test_dir("refused");
     let checkpoint = dir.join("c.ckpt");
     let c = checkpoint.to_str().unwrap();
-    hpgr_run(TWO_SPHERES, &["--until", "0.004", "--checkpoint", c], &[]);
+    hpgr_run(
+        TWO_SPHERES,
+        &["--until", "0.004", "--checkpoint", c],
+        &[] as &[&str],
+    );
     let refused = |args: &[&str]| {
         let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
             .arg("run")
