@@ -439,3 +439,68 @@ fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
     assert_eq!(resumed["resumed_at_s"], t_stop);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A run killed (SIGKILL: nothing written at its end) loses nothing that its checkpoint does
+/// not carry: its recording holds every step to its last checkpoint, and with the run resumed
+/// from that checkpoint the two parts read as the run never killed, over a window across the
+/// seam (the narrow pilot slice, a coupled machine run with breakage).
+#[cfg(unix)]
+#[test]
+fn a_killed_run_and_its_resumption_read_as_the_run_never_killed() {
+    use common::stoppable::StoppableRun;
+    use hpgr_bridge::record::info;
+    use hpgr_bridge::report::summary_over_window;
+    use std::os::unix::process::ExitStatusExt;
+    let dir = test_dir("killed");
+    let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let checkpoint = path("killed.ckpt");
+    let mut args = vec!["run", PILOT_BREAKAGE];
+    args.extend(NARROW_PILOT_ARGS);
+    // A checkpoint every 0.3 s of wall time: several before the kill, about 2 s in.
+    args.extend(["--until", "2.0", "--checkpoint", &checkpoint]);
+    args.extend(["--checkpoint-every-min", "0.005"]);
+    let run = StoppableRun::start(dir.clone(), &args, false);
+    assert_eq!(run.kill().signal(), Some(libc::SIGKILL));
+    let killed = dir.join("stopped.mcap");
+    let killed_info = info(&killed).unwrap();
+    assert!(
+        !killed_info.finished,
+        "the killed run finished its recording"
+    );
+    let end_s = 1e-9 * killed_info.end_time_ns.unwrap() as f64 + 0.01;
+    let until = ["--until".to_string(), format!("{end_s:?}")];
+    let resumed = [
+        "--resume".to_string(),
+        checkpoint.clone(),
+        "--out".into(),
+        path("resumed.mcap"),
+        "--summary".into(),
+        path("resumed.json"),
+    ];
+    hpgr_run(
+        PILOT_BREAKAGE,
+        &NARROW_PILOT_ARGS,
+        &[&until[..], &resumed].concat(),
+    );
+    let straight = ["--out".to_string(), path("straight.mcap")];
+    hpgr_run(
+        PILOT_BREAKAGE,
+        &NARROW_PILOT_ARGS,
+        &[&until[..], &straight].concat(),
+    );
+    let resumed_at_s = read_json(&dir.join("resumed.json"))["resumed_at_s"]
+        .as_f64()
+        .unwrap();
+    assert!(resumed_at_s > 0.0, "resumed at {resumed_at_s} s");
+    let (from_s, to_s) = (0.5 * resumed_at_s, end_s);
+    let whole = summary_over_window(&[dir.join("straight.mcap")], from_s, Some(to_s)).unwrap();
+    let parts = [killed, dir.join("resumed.mcap")];
+    let in_parts = summary_over_window(&parts, from_s, Some(to_s)).unwrap();
+    assert!(whole.steady_start_s < resumed_at_s && whole.steady_end_s > resumed_at_s);
+    assert_eq!(
+        serde_json::to_value(&whole).unwrap(),
+        serde_json::to_value(&in_parts).unwrap(),
+        "the killed part and its resumption differ from the run never killed"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

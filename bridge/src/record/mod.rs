@@ -37,7 +37,9 @@
 //! - A process that dies without either leaves a file without summary whose complete chunks are
 //!   readable: [`info`] reports it as not finished and lists what it could read,
 //!   [`read_scalar_channels`] returns the messages up to the cut, and MCAP's streaming readers
-//!   (`mcap::MessageStream`, `mcap recover`) read it up to the cut.
+//!   (`mcap::MessageStream`, `mcap recover`) read it up to the cut. A run that writes
+//!   checkpoints flushes its recording ([`Recorder::flush`]) before each, so the cut is never
+//!   before the checkpoint the run resumes from ([`RunParts`]).
 //! - A write that fails (disk full) leaves the writer failed; every later call, `finish()`
 //!   included, returns an error naming the file, and the file stays readable up to the failure.
 

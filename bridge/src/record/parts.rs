@@ -32,8 +32,8 @@ impl RunParts {
     /// recording is a run in one part. Each part after the first must be a resumed run's
     /// (`resumed_from` in its run metadata) of the same scene (as TOML), starting after the
     /// part before starts and no later than it ends, so that no stretch of the run is missing.
-    /// A part that was not finished (its process killed) must reach past that start, as its
-    /// messages at its last time may be cut.
+    /// A part that was not finished (its process killed) holds every step up to its last
+    /// checkpoint, since a run flushes its recording before each checkpoint it writes.
     ///
     /// # Panics
     ///
@@ -96,18 +96,21 @@ impl RunParts {
                     seconds(before_start_ns)
                 ));
             }
-            if before_end_ns < start_ns || (!before.finished && before_end_ns == start_ns) {
+            if before_end_ns < start_ns {
+                let (cut, why) = if before.finished {
+                    ("", "")
+                } else {
+                    (
+                        " (it was not finished)",
+                        ", or was its process killed before it recorded them, by a build that \
+                         did not flush its recording at each checkpoint",
+                    )
+                };
                 return refuse(format!(
-                    "the part before is recorded to {} s{} and this one starts at {} s: the \
-                     steps between are in neither (was a part left out, or was the process \
-                     before killed before it recorded them?)",
+                    "the part before is recorded to {} s{cut} and this one starts at {} s: the \
+                     steps between are in neither (was a part left out{why}?)",
                     seconds(before_end_ns),
-                    if before.finished {
-                        ""
-                    } else {
-                        ", perhaps not wholly (it was not finished)"
-                    },
-                    seconds(start_ns)
+                    seconds(start_ns),
                 ));
             }
             takeover_ns.push(start_ns);
@@ -263,6 +266,31 @@ mod tests {
         from_ms: u64,
         to_ms: u64,
     ) -> PathBuf {
+        let (path, recorder) = recording(dir, file, scene, resumed, fields, from_ms, to_ms);
+        recorder.finish().unwrap();
+        path
+    }
+
+    /// [`part`] (`SCENE`, field `v`) as a killed run leaves it: flushed as at a checkpoint, and
+    /// never finished.
+    fn killed_part(dir: &Path, file: &str, resumed: bool, from_ms: u64, to_ms: u64) -> PathBuf {
+        let (path, mut recorder) = recording(dir, file, SCENE, resumed, &["v"], from_ms, to_ms);
+        recorder.flush().unwrap();
+        // Not dropped: its drop would finish the file.
+        std::mem::forget(recorder);
+        path
+    }
+
+    /// The recording of [`part`], not yet finished.
+    fn recording(
+        dir: &Path,
+        file: &str,
+        scene: &str,
+        resumed: bool,
+        fields: &[&str],
+        from_ms: u64,
+        to_ms: u64,
+    ) -> (PathBuf, Recorder) {
         let path = dir.join(file);
         let mut metadata = RunMetadata::new();
         metadata.insert(SCENE_KEY, scene);
@@ -281,8 +309,7 @@ mod tests {
                 .write_scalars(channel, ms * 1_000_000, &values)
                 .unwrap();
         }
-        recorder.finish().unwrap();
-        path
+        (path, recorder)
     }
 
     #[test]
@@ -321,6 +348,31 @@ mod tests {
         // One part is the recording as it is.
         let alone = RunParts::open(&[&a]).unwrap().scalar_channels().unwrap();
         assert_eq!(alone, read_scalar_channels(&a).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_killed_part_flushed_at_its_checkpoint_is_followed_by_its_resumption() {
+        let dir = test_dir("killed");
+        // Killed after its checkpoint at 6 ms, its messages to 6 ms flushed.
+        let a = killed_part(&dir, "a.mcap", false, 0, 7);
+        let b = part(&dir, "b.mcap", SCENE, true, &["v"], 6, 12);
+        assert!(!info(&a).unwrap().finished);
+        let x = &RunParts::open(&[&a, &b])
+            .unwrap()
+            .scalar_channels()
+            .unwrap()["/x"];
+        let expected: Vec<f64> = (0..12)
+            .map(|m| if m < 6 { m } else { 1000 + m } as f64)
+            .collect();
+        assert_eq!(x.column("v").unwrap(), expected);
+        // Killed at 5 ms, before its flush at the checkpoint that b resumed from.
+        let cut = killed_part(&dir, "cut.mcap", false, 0, 6);
+        let e = RunParts::open(&[&cut, &b]).unwrap_err().to_string();
+        assert!(
+            e.contains("recorded to 0.005000000 s (it was not finished)") && e.contains("killed"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -497,7 +497,7 @@ impl Recorder {
 
     /// Closes the chunk in progress and hands everything written so far to the operating system,
     /// so that it survives the process being killed. Costs a small chunk; call it now and then
-    /// (e.g. with each progress update), not for every message.
+    /// (a run calls it before each checkpoint), not for every message.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         self.writer
             .flush()

@@ -560,6 +560,9 @@ fn run_dem(
             }
             progress.update(dem, "");
             if let Some(c) = checkpoints.as_mut().filter(|c| c.due()) {
+                if let Some(r) = recording.as_mut() {
+                    r.flush()?;
+                }
                 c.write_due(dem, impulses, || Ok(dem_state(dem)));
             }
             check_stop_request(dem.time_s())?;
@@ -766,6 +769,9 @@ fn run_coupled(
                     &format!(", gap {:.3} mm", 1e3 * (roll.x_m + sim.press().gap_at_x0_m)),
                 );
                 if let Some(c) = checkpoints.as_mut().filter(|c| c.due()) {
+                    if let Some(r) = recording.as_mut() {
+                        r.flush()?;
+                    }
                     let sums = [bed_force_impulse, cylinder_impulse, interval_sum];
                     c.write_due(sim.bed().dem(), impulses, || {
                         coupled_state(&sim, sensors.as_ref(), &blocks, sums)

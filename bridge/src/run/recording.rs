@@ -375,6 +375,13 @@ impl RunRecording {
         self.recorder.write_log(time_ns(time_s), level, message)
     }
 
+    /// Hands everything recorded so far to the operating system ([`Recorder::flush`]). A run
+    /// calls it before each checkpoint, so that a killed run's recording holds every step up
+    /// to the checkpoint it is resumed from.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.recorder.flush()
+    }
+
     /// Finishes the file (also after a failed run: everything recorded until then stays readable).
     pub fn finish(self) -> Result<RecordSummary, RecordError> {
         self.recorder.finish()

@@ -99,6 +99,12 @@ impl StoppableRun {
         self.child.try_wait().unwrap().is_none()
     }
 
+    /// Kills the run (SIGKILL: it writes nothing more) and waits for it.
+    pub fn kill(mut self) -> std::process::ExitStatus {
+        self.child.kill().unwrap();
+        self.child.wait().unwrap()
+    }
+
     /// Waits (at most 2 min) for the run to end; its summary must have been written.
     pub fn finish(mut self) -> StoppedRun {
         let begun = std::time::Instant::now();
