@@ -92,6 +92,13 @@ enum Command {
         /// The folder to write the report into (created if needed).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
+        /// Summarise from here instead of over the steady window, s (simulated time), as
+        /// `hpgr summary --from-s` does: for a run still going, or killed.
+        #[arg(long, value_name = "S")]
+        from_s: Option<f64>,
+        /// The chosen window's end, s (default: the end of the recording).
+        #[arg(long, value_name = "S", requires = "from_s")]
+        to_s: Option<f64>,
     },
     /// A machine run's summary over a window of its recording that you choose (e.g. each half
     /// of the steady window): prints its summary table and writes its summary JSON, which
@@ -314,8 +321,14 @@ fn dispatch(cli: Cli) -> Result<()> {
             print!("{}", hpgr_bridge::record::info(&recording)?);
             Ok(())
         }
-        Command::Report { recordings, out } => {
-            for path in hpgr_bridge::report::write_report(&recordings, &out)? {
+        Command::Report {
+            recordings,
+            out,
+            from_s,
+            to_s,
+        } => {
+            let window_s = from_s.map(|from_s| (from_s, to_s));
+            for path in hpgr_bridge::report::write_report(&recordings, &out, window_s)? {
                 println!("{}", path.display());
             }
             Ok(())

@@ -199,10 +199,10 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
         serde_json::to_value(summary_over_window(&parts, 0.0, None).unwrap()).unwrap()
     );
     let (straight_report, parts_report) = (dir.join("report-straight"), dir.join("report-parts"));
-    write_report(&[&straight], &straight_report).unwrap();
-    write_report(&parts, &parts_report).unwrap();
+    write_report(&[&straight], &straight_report, None).unwrap();
+    write_report(&parts, &parts_report, None).unwrap();
     let past_report = dir.join("report-past");
-    write_report(&past_the_checkpoint, &past_report).unwrap();
+    write_report(&past_the_checkpoint, &past_report, None).unwrap();
     for plot in REPORT_FILES.iter().filter(|f| f.ends_with(".svg")) {
         assert!(
             std::fs::read(straight_report.join(plot)).unwrap()

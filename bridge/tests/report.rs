@@ -143,7 +143,7 @@ fn report_of_a_machine_run() {
     let json = serde_json::to_string(&summary()).unwrap();
     record(&recording, SENSORS_TOPIC, &SENSOR_FIELDS, Some(json));
     let out = dir.join("report");
-    let written = write_report(&[&recording], &out).unwrap();
+    let written = write_report(&[&recording], &out, None).unwrap();
     let expected: Vec<PathBuf> = REPORT_FILES.iter().map(|f| out.join(f)).collect();
     assert_eq!(written, expected);
     for path in &written {
@@ -261,7 +261,7 @@ fn a_recording_without_machine_sensors_is_refused() {
     let recording = dir.join("press-bed.mcap");
     record(&recording, "/mbd/outputs", &["gap_m"], None);
     let out = dir.join("report");
-    let err = write_report(&[&recording], &out).unwrap_err();
+    let err = write_report(&[&recording], &out, None).unwrap_err();
     assert!(
         matches!(&err, ReportError::NotAMachineRun { path } if path == &recording),
         "{err:?}"
@@ -276,7 +276,7 @@ fn a_recording_without_machine_sensors_is_refused() {
     let text_file = dir.join("notes.mcap");
     std::fs::write(&text_file, "not an MCAP file").unwrap();
     for path in [text_file, dir.join("absent.mcap")] {
-        let err = write_report(&[&path], &out).unwrap_err();
+        let err = write_report(&[&path], &out, None).unwrap_err();
         assert!(matches!(err, ReportError::Record(_)), "{err:?}");
         assert!(
             err.to_string().contains(&path.display().to_string()),
@@ -297,7 +297,7 @@ fn a_failed_run_without_summary_still_gets_its_plots() {
         .collect();
     record(&recording, SENSORS_TOPIC, &fields, None);
     let out = dir.join("report");
-    let written = write_report(&[&recording], &out).unwrap();
+    let written = write_report(&[&recording], &out, None).unwrap();
     assert_eq!(written.len(), 7);
     for path in &written[..3] {
         let svg = read_svg(path);
@@ -337,7 +337,7 @@ fn a_damaged_summary_is_an_error() {
         &SENSOR_FIELDS,
         Some("{\"steady_start_s\": 0.4".into()),
     );
-    let err = write_report(&[&recording], &dir.join("report")).unwrap_err();
+    let err = write_report(&[&recording], &dir.join("report"), None).unwrap_err();
     assert!(matches!(err, ReportError::BadSummary { .. }), "{err:?}");
     assert!(err.to_string().contains("run.mcap"), "{err}");
 }
@@ -557,6 +557,44 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
 }
 
 #[test]
+fn a_report_over_a_chosen_window_is_whole_for_a_run_that_did_not_finish() {
+    let dir = test_dir("report-window");
+    let unfinished = dir.join("unfinished.mcap");
+    record_blocks(&unfinished, true, false);
+    let out = dir.join("report");
+    write_report(&[&unfinished], &out, Some((0.4, Some(0.9)))).unwrap();
+    let window = summary_over_window(&[&unfinished], 0.4, Some(0.9)).unwrap();
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## Summary over the chosen window"), "{md}");
+    assert!(md.contains(&window.table_markdown()), "{md}");
+    let gap = read_svg(&out.join("gap.svg"));
+    assert!(
+        gap.contains("chosen window 0.400–0.900 s"),
+        "the window is shaded"
+    );
+    let force = read_svg(&out.join("force_profile.svg"));
+    assert!(
+        force.contains("chosen window") && !force.contains("no machine summary"),
+        "the profiles are the window's"
+    );
+    // Without a window it has no summary, and the window's errors are the summary's.
+    write_report(&[&unfinished], &out, None).unwrap();
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("summary is missing"), "{md}");
+    let err = write_report(&[&unfinished], &out, Some((1.2, None))).unwrap_err();
+    assert!(matches!(err, ReportError::Window { .. }), "{err:?}");
+    // On the command line, --to-s needs --from-s.
+    let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .args(["report", unfinished.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--to-s", "0.9"])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--from-s"));
+}
+
+#[test]
 fn the_command_line_writes_a_window_summary_that_the_pbm_takes() {
     let dir = test_dir("window-cli");
     let recording = dir.join("run.mcap");
@@ -691,7 +729,7 @@ fn the_bed_in_the_nip_of_a_recorded_lattice() {
     recorder.finish().unwrap();
 
     let out = dir.join("report");
-    write_report(&[&recording], &out).unwrap();
+    write_report(&[&recording], &out, None).unwrap();
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("over 2 particle snapshots"), "{md}");
     assert!(

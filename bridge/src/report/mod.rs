@@ -130,12 +130,18 @@ pub enum ReportError {
 /// order they ran ([`RunParts`]): the time series and snapshots are the whole run's, the summary
 /// the last part's (a resumed run's summary is the whole run's).
 ///
-/// A recording without the machine summary (a run that failed) still gets its time series
-/// plotted, unshaded, empty profile plots, and a `summary.md` saying that the summary is
-/// missing. Sensor fields that are missing are left out of the plots.
+/// With `window_s = Some((from_s, to_s))` the summary, the profiles and the bed in the nip are
+/// over that window of simulated time instead of the steady window (to the end of the
+/// recording when `to_s` is `None`), s, as `hpgr summary` gives it ([`summary_over_window`]):
+/// so a run still going, or killed, gets a whole report.
+///
+/// A recording without the machine summary (a run that failed) and no window chosen still gets
+/// its time series plotted, unshaded, empty profile plots, and a `summary.md` saying that the
+/// summary is missing. Sensor fields that are missing are left out of the plots.
 pub fn write_report(
     recordings: &[impl AsRef<Path>],
     out_dir: &Path,
+    window_s: Option<(f64, Option<f64>)>,
 ) -> Result<Vec<PathBuf>, ReportError> {
     let run = RunParts::open(recordings)?;
     let info = run.last();
@@ -148,15 +154,26 @@ pub fn write_report(
     }
     let channels = run.scalar_channels()?;
     let sensors = channels.get(SENSORS_TOPIC).ok_or_else(not_a_machine_run)?;
-    let summary = machine_summary(recording, info)?;
+    let (summary, window_name) = match window_s {
+        Some((from_s, to_s)) => (
+            Ok(summary_over_window(recordings, from_s, to_s)?),
+            "chosen window",
+        ),
+        None => (machine_summary(recording, info)?, "steady window"),
+    };
 
     std::fs::create_dir_all(out_dir).map_err(|source| ReportError::Io {
         path: out_dir.to_path_buf(),
         action: "creating the output folder",
         source,
     })?;
-    let nip = nip_measurement(&run, sensors, summary.as_ref().ok())?;
-    let plots = plots(sensors, summary.as_ref().ok(), nip.as_ref().ok());
+    let nip = nip_measurement(&run, sensors, summary.as_ref().ok(), window_name)?;
+    let plots = plots(
+        sensors,
+        summary.as_ref().ok(),
+        nip.as_ref().ok(),
+        window_name,
+    );
     let mut written = Vec::with_capacity(REPORT_FILES.len());
     for (name, plot) in REPORT_FILES.iter().zip(&plots) {
         let path = out_dir.join(name);
@@ -168,7 +185,7 @@ pub fn write_report(
         written.push(path);
     }
     let path = out_dir.join(REPORT_FILES[6]);
-    write(&path, &summary_markdown(&run, &summary, &nip))?;
+    write(&path, &summary_markdown(&run, &summary, &nip, window_name))?;
     written.push(path);
     Ok(written)
 }
@@ -209,7 +226,7 @@ fn parse_summary(recording: &Path, json: &str) -> Result<MachineSummary, ReportE
     })
 }
 
-/// The bed in the nip over the steady window.
+/// The bed in the nip over the steady window (or the window chosen).
 struct NipMeasurement {
     /// The solid fraction per band from the particle snapshots.
     profile: NipProfile,
@@ -217,12 +234,14 @@ struct NipMeasurement {
     implied_gap_fill: f64,
 }
 
-/// The bed in the nip, from the particle snapshots of the steady window and the rolls of the
+/// The bed in the nip, from the particle snapshots of the summary's window (`window_name`:
+/// the steady window or the one chosen) and the rolls of the
 /// recorded scene; `Err` with the reason it cannot be measured.
 fn nip_measurement(
     parts: &RunParts,
     sensors: &ScalarSeries,
     summary: Option<&MachineSummary>,
+    window_name: &str,
 ) -> Result<Result<NipMeasurement, String>, ReportError> {
     let Some(summary) = summary else {
         return Ok(Err(
@@ -250,11 +269,10 @@ fn nip_measurement(
     let snapshots =
         parts.particle_snapshots(ns(summary.steady_start_s), ns(summary.steady_end_s))?;
     if snapshots.is_empty() || gaps_m.is_empty() {
-        return Ok(Err(
-            "the recording has no particle snapshots in the steady window (see \
+        return Ok(Err(format!(
+            "the recording has no particle snapshots in the {window_name} (see \
              `recording.particles_interval_s`)"
-                .into(),
-        ));
+        )));
     }
     // Each snapshot with the gap of the sensor block nearest in time.
     let with_gaps: Vec<(f64, &record::ParticleSnapshot)> = snapshots
@@ -329,13 +347,14 @@ fn plots(
     sensors: &ScalarSeries,
     summary: Option<&MachineSummary>,
     nip: Option<&NipMeasurement>,
+    window_name: &str,
 ) -> [LinePlot; 6] {
     let shade = summary.map(|s| {
         (
             s.steady_start_s,
             s.steady_end_s,
             format!(
-                "steady window {:.3}–{:.3} s",
+                "{window_name} {:.3}–{:.3} s",
                 s.steady_start_s, s.steady_end_s
             ),
         )
@@ -357,9 +376,9 @@ fn plots(
             markers: false,
         };
     let title_end = if summary.is_some() {
-        ", steady window"
+        format!(", {window_name}")
     } else {
-        ": no data (no machine summary in the recording)"
+        ": no data (no machine summary in the recording)".into()
     };
     let profile = |title: &str, y_label: &str, curves: Vec<Curve>| LinePlot {
         title: format!("{title}{title_end}"),
@@ -472,6 +491,7 @@ fn summary_markdown(
     parts: &RunParts,
     summary: &Result<MachineSummary, String>,
     nip: &Result<NipMeasurement, String>,
+    window_name: &str,
 ) -> String {
     let mut md = format!("# HPGR machine run: `{}`\n\n", parts.file_names());
     if parts.part_count() > 1 {
@@ -487,7 +507,7 @@ fn summary_markdown(
             md.push_str(&format!("Note: {note}.\n\n"));
         }
     }
-    md.push_str("## Summary over the steady window\n\n");
+    md.push_str(&format!("## Summary over the {window_name}\n\n"));
     match summary {
         Ok(s) => md.push_str(&s.table_markdown()),
         Err(reason) => md.push_str(&format!(
@@ -497,7 +517,7 @@ fn summary_markdown(
     }
     md.push_str("\n## The bed in the nip\n\n");
     match nip {
-        Ok(n) => md.push_str(&nip_markdown(n)),
+        Ok(n) => md.push_str(&nip_markdown(n, window_name)),
         Err(reason) => md.push_str(&format!("Not measured: {reason}.\n")),
     }
     md.push_str("\n## Plots\n\n");
@@ -516,12 +536,12 @@ fn summary_markdown(
 }
 
 /// The nip's section of `summary.md`.
-fn nip_markdown(n: &NipMeasurement) -> String {
+fn nip_markdown(n: &NipMeasurement, window_name: &str) -> String {
     let mut md = format!(
         "The solid fraction of the bed between the rolls: in bands {:.0} mm high, the volume of \
          the particles whose centres lie between the rolls' bases within the roll length, over \
          the free volume there (between the bases, less the studs' share of the stud layers), \
-         over {} particle snapshots of the steady window. Passing the gap at the roll speed, \
+         over {} particle snapshots of the {window_name}. Passing the gap at the roll speed, \
          the throughput between the rolls implies a solid fraction of **{:.3}** at the gap; \
          the snapshots give **{:.3}**. The same split by where the particles' centres lie: \
          between the stud tips' circles (the core), and in the pockets (the stud layers less \
