@@ -386,11 +386,12 @@ const PROFILES: [(&str, &str, [f64; 4]); 3] = [
 ];
 
 /// Records a synthetic machine run as `hpgr run` does: one message per 10 ms sensor block on
-/// the sensors and the profile channels, logged at the block's end (0.01–1 s), and the summary.
+/// the sensors and the profile channels, logged at the block's end (0.01 s to `blocks` × 0.01 s;
+/// the tests' runs have 100), and the summary.
 /// With `product`, also the product channel: in bin 0, 1 kg/s below 45 µm and 3 kg/s above
 /// the top sieve, nothing elsewhere. The machine's layout goes with the run's metadata; the
 /// summary is written only when `finished`.
-fn record_blocks(path: &Path, product: bool, finished: bool) {
+fn record_blocks(path: &Path, product: bool, finished: bool, blocks: u64) {
     let geometry = MachineSummary {
         roll_diameter_m: 1.4,
         roll_length_m: 0.8,
@@ -428,7 +429,7 @@ fn record_blocks(path: &Path, product: bool, finished: bool) {
     });
     let mut rates = vec![0.0; 4 * classes];
     (rates[0], rates[classes - 1]) = (1.0, 3.0);
-    for k in 1..=100u64 {
+    for k in 1..=blocks {
         let t_ns = k * 10_000_000;
         let t_s = t_ns as f64 * 1e-9;
         let values: Vec<f64> = SENSOR_FIELDS.iter().map(|f| sensor(f, t_s)).collect();
@@ -467,7 +468,7 @@ fn block_mean(field: &str, first: u64, last: u64) -> f64 {
 fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     let dir = test_dir("window");
     let recording = dir.join("run.mcap");
-    record_blocks(&recording, false, true);
+    record_blocks(&recording, false, true, 100);
     // Blocks 41–90: 0.40–0.90 s.
     let whole = summary_over_window(&[&recording], 0.4, Some(0.9)).unwrap();
     assert!((whole.steady_start_s - 0.4).abs() < 1e-9);
@@ -526,7 +527,7 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     // A run that did not finish: the machine from its layout, the figures from its blocks, the
     // whole-run masses unknown.
     let unfinished = dir.join("unfinished.mcap");
-    record_blocks(&unfinished, false, false);
+    record_blocks(&unfinished, false, false, 100);
     let partial = summary_over_window(&[&unfinished], 0.4, Some(0.9)).unwrap();
     assert_eq!(partial.power_w, whole.power_w);
     assert_eq!(partial.force_profile_n, whole.force_profile_n);
@@ -539,6 +540,11 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
     let json = serde_json::to_string(&partial).unwrap();
     let back: MachineSummary = serde_json::from_str(&json).unwrap();
     assert!(back.held_kg.is_nan(), "{json}");
+    // A run killed after its first block: that block's length is unknown.
+    let first_block = dir.join("first-block.mcap");
+    record_blocks(&first_block, false, false, 1);
+    let err = summary_over_window(&[&first_block], 0.0, None).unwrap_err();
+    assert!(err.to_string().contains("single block"), "{err}");
     // Without even the layout (not a run's recording), it cannot be summarised.
     let bare = dir.join("bare.mcap");
     record(&bare, SENSORS_TOPIC, &SENSOR_FIELDS, None);
@@ -548,7 +554,7 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
 
     // With the product channel (a run with breakage), the window's product is its blocks'.
     let with_product = dir.join("product.mcap");
-    record_blocks(&with_product, true, true);
+    record_blocks(&with_product, true, true, 100);
     let late = summary_over_window(&[&with_product], 0.5, None).unwrap();
     assert!((late.product_passing_45um_percent.unwrap() - 25.0).abs() < 1e-12);
     assert_eq!(late.product_passing_45um_percent_by_bin[0], Some(25.0));
@@ -560,7 +566,7 @@ fn a_window_of_the_recording_is_summarised_from_its_blocks() {
 fn a_report_over_a_chosen_window_is_whole_for_a_run_that_did_not_finish() {
     let dir = test_dir("report-window");
     let unfinished = dir.join("unfinished.mcap");
-    record_blocks(&unfinished, true, false);
+    record_blocks(&unfinished, true, false, 100);
     let out = dir.join("report");
     write_report(&[&unfinished], &out, Some((0.4, Some(0.9)))).unwrap();
     let window = summary_over_window(&[&unfinished], 0.4, Some(0.9)).unwrap();
@@ -598,7 +604,7 @@ fn a_report_over_a_chosen_window_is_whole_for_a_run_that_did_not_finish() {
 fn the_command_line_writes_a_window_summary_that_the_pbm_takes() {
     let dir = test_dir("window-cli");
     let recording = dir.join("run.mcap");
-    record_blocks(&recording, true, true);
+    record_blocks(&recording, true, true, 100);
     let json = dir.join("late.json");
     let hpgr = || Command::new(env!("CARGO_BIN_EXE_hpgr"));
     let output = hpgr()

@@ -115,6 +115,15 @@ pub fn summary_over_window(
             first.start_s, last.end_s
         )));
     }
+    if window.iter().all(|b| b.end_s <= b.start_s) {
+        return Err(window_error(format!(
+            "the window holds only the recording's single block (ending at {:.4} s), whose \
+             length is unknown: a block's start is the end of the block before, and the first \
+             one's is taken one block length before its end, known once a second block is \
+             recorded",
+            window[0].end_s
+        )));
+    }
     let mut summary = summarise_window(&window, &machine);
     let (change, quantity) = worst_change(&window);
     let unfinished_note = if finished {
