@@ -119,6 +119,11 @@ fn the_generated_pilot_follows_its_settings() {
     assert_eq!(roll_entry.mass_kg, 3000.0);
     assert!((roll_entry.zero_gap_m - 0.001).abs() < 1e-15);
     assert!((roll_entry.bearing_spacing_m - 0.72).abs() < 1e-12);
+    assert!(roll_entry.skew, "the full length skews by default");
+    let mut locked = machine.clone();
+    locked.press.skew = false;
+    let (file_locked, _) = expand(&scene.file, &locked, Generation::default()).unwrap();
+    assert!(!file_locked.floating_roll.as_ref().unwrap().skew);
     // Profile bins of 5.7 mm over 1.25 L, centred.
     assert_eq!(layout.bins, 71);
     assert!((layout.bins_start_m + 0.5 * 71.0 * 0.0057).abs() < 1e-12);

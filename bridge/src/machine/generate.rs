@@ -913,7 +913,7 @@ pub fn expand(
         roll_length_m: length_m,
         initial_gap_m: gap0_m,
         zero_gap_m,
-        skew: slice_m.is_none(),
+        skew: p.skew && slice_m.is_none(),
         skew_limit_rad: 0.02,
         spin: floating_spin,
         bearing_friction_torque_n_m: non_negative(

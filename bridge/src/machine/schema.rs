@@ -399,6 +399,14 @@ pub struct PressEntry {
     /// The floating roll is held at the initial gap until this time, s (default: when the feed
     /// has had time to fall from the hopper into the nip).
     pub release_s: Option<f64>,
+    /// Whether the floating roll may skew about the vertical (default true; a periodic slice
+    /// never skews). `false` locks it parallel to the fixed roll.
+    #[serde(default = "default_skew")]
+    pub skew: bool,
+}
+
+fn default_skew() -> bool {
+    true
 }
 
 fn default_roll_mass() -> f64 {
