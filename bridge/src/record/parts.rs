@@ -253,35 +253,24 @@ mod tests {
         dir
     }
 
-    /// Records `file` in `dir`: the run metadata with `scene` (and `resumed_from` when
-    /// `resumed`), and on channel `/x` with `fields` one message per ms over `from_ms..to_ms`,
-    /// its values the time in ms plus 1000 × the place of the file name's first letter in the
-    /// alphabet (a: 0, b: 1000…), to tell the parts apart.
-    fn part(
-        dir: &Path,
-        file: &str,
-        scene: &str,
-        resumed: bool,
-        fields: &[&str],
-        from_ms: u64,
-        to_ms: u64,
-    ) -> PathBuf {
-        let (path, recorder) = recording(dir, file, scene, resumed, fields, from_ms, to_ms);
+    /// The recording, finished, as a run that completed or was stopped leaves it.
+    fn finished((path, recorder): (PathBuf, Recorder)) -> PathBuf {
         recorder.finish().unwrap();
         path
     }
 
-    /// [`part`] (`SCENE`, field `v`) as a killed run leaves it: flushed as at a checkpoint, and
-    /// never finished.
-    fn killed_part(dir: &Path, file: &str, resumed: bool, from_ms: u64, to_ms: u64) -> PathBuf {
-        let (path, mut recorder) = recording(dir, file, SCENE, resumed, &["v"], from_ms, to_ms);
+    /// The recording as a killed run leaves it: flushed as at a checkpoint, never finished.
+    fn killed((path, mut recorder): (PathBuf, Recorder)) -> PathBuf {
         recorder.flush().unwrap();
         // Not dropped: its drop would finish the file.
         std::mem::forget(recorder);
         path
     }
 
-    /// The recording of [`part`], not yet finished.
+    /// Starts recording `file` in `dir`: the run metadata with `scene` (and `resumed_from` when
+    /// `resumed`), and on channel `/x` with `fields` one message per ms over `from_ms..to_ms`,
+    /// its values the time in ms plus 1000 × the place of the file name's first letter in the
+    /// alphabet (a: 0, b: 1000…), to tell the parts apart.
     fn recording(
         dir: &Path,
         file: &str,
@@ -315,12 +304,12 @@ mod tests {
     #[test]
     fn parts_join_at_each_takeover_the_later_part_winning_at_the_seam() {
         let dir = test_dir("join");
-        let a = part(&dir, "a.mcap", SCENE, false, &["v"], 0, 10);
+        let a = finished(recording(&dir, "a.mcap", SCENE, false, &["v"], 0, 10));
         // Resumed at 6 ms (a ran on to 9 ms, as a process killed after its checkpoint).
-        let b = part(&dir, "b.mcap", SCENE, true, &["v"], 6, 12);
+        let b = finished(recording(&dir, "b.mcap", SCENE, true, &["v"], 6, 12));
         // Resumed at 11 ms, b's last message: c's wins. Its scene has another comment, the
         // same TOML.
-        let c = part(
+        let c = finished(recording(
             &dir,
             "c.mcap",
             &SCENE.replace("the scene", "same"),
@@ -328,7 +317,7 @@ mod tests {
             &["v"],
             11,
             15,
-        );
+        ));
         let run = RunParts::open(&[&a, &b, &c]).unwrap();
         assert_eq!(run.part_count(), 3);
         assert_eq!(run.file_names(), "a.mcap + b.mcap + c.mcap");
@@ -355,8 +344,8 @@ mod tests {
     fn a_killed_part_flushed_at_its_checkpoint_is_followed_by_its_resumption() {
         let dir = test_dir("killed");
         // Killed after its checkpoint at 6 ms, its messages to 6 ms flushed.
-        let a = killed_part(&dir, "a.mcap", false, 0, 7);
-        let b = part(&dir, "b.mcap", SCENE, true, &["v"], 6, 12);
+        let a = killed(recording(&dir, "a.mcap", SCENE, false, &["v"], 0, 7));
+        let b = finished(recording(&dir, "b.mcap", SCENE, true, &["v"], 6, 12));
         assert!(!info(&a).unwrap().finished);
         let x = &RunParts::open(&[&a, &b])
             .unwrap()
@@ -367,7 +356,7 @@ mod tests {
             .collect();
         assert_eq!(x.column("v").unwrap(), expected);
         // Killed at 5 ms, before its flush at the checkpoint that b resumed from.
-        let cut = killed_part(&dir, "cut.mcap", false, 0, 6);
+        let cut = killed(recording(&dir, "cut.mcap", SCENE, false, &["v"], 0, 6));
         let e = RunParts::open(&[&cut, &b]).unwrap_err().to_string();
         assert!(
             e.contains("recorded to 0.005000000 s (it was not finished)") && e.contains("killed"),
@@ -379,8 +368,8 @@ mod tests {
     #[test]
     fn parts_that_do_not_follow_each_other_are_refused_saying_why() {
         let dir = test_dir("refused");
-        let a = part(&dir, "a.mcap", SCENE, false, &["v"], 0, 10);
-        let b = part(&dir, "b.mcap", SCENE, true, &["v"], 6, 12);
+        let a = finished(recording(&dir, "a.mcap", SCENE, false, &["v"], 0, 10));
+        let b = finished(recording(&dir, "b.mcap", SCENE, true, &["v"], 6, 12));
         let refused = |paths: &[&PathBuf]| RunParts::open(paths).unwrap_err().to_string();
         let e = refused(&[&b, &a]);
         assert!(
@@ -389,13 +378,13 @@ mod tests {
         );
         let e = refused(&[&b, &b]);
         assert!(e.contains("not after the part before starts"), "{e}");
-        let late = part(&dir, "late.mcap", SCENE, true, &["v"], 11, 20);
+        let late = finished(recording(&dir, "late.mcap", SCENE, true, &["v"], 11, 20));
         let e = refused(&[&a, &late]);
         assert!(
             e.contains("late.mcap") && e.contains("a.mcap") && e.contains("in neither"),
             "{e}"
         );
-        let other = part(
+        let other = finished(recording(
             &dir,
             "other.mcap",
             &SCENE.replace("1.0", "2.0"),
@@ -403,14 +392,22 @@ mod tests {
             &["v"],
             6,
             12,
-        );
+        ));
         let e = refused(&[&a, &other]);
         assert!(
             e.contains("another scene") && e.contains("`duration_s = 2.0`"),
             "{e}"
         );
         // A channel with other fields in a later part.
-        let fields = part(&dir, "fields.mcap", SCENE, true, &["v", "w"], 6, 12);
+        let fields = finished(recording(
+            &dir,
+            "fields.mcap",
+            SCENE,
+            true,
+            &["v", "w"],
+            6,
+            12,
+        ));
         let run = RunParts::open(&[&a, &fields]).unwrap();
         let e = run.scalar_channels().unwrap_err().to_string();
         assert!(
