@@ -156,7 +156,7 @@ pub fn write_report(
     let sensors = channels.get(SENSORS_TOPIC).ok_or_else(not_a_machine_run)?;
     let (summary, window_name) = match window_s {
         Some((from_s, to_s)) => (
-            Ok(summary_over_window(recordings, from_s, to_s)?),
+            Ok(window::window_summary(&run, &channels, from_s, to_s)?),
             "chosen window",
         ),
         None => (machine_summary(recording, info)?, "steady window"),

@@ -41,22 +41,29 @@ pub fn summary_over_window(
     from_s: f64,
     to_s: Option<f64>,
 ) -> Result<MachineSummary, ReportError> {
+    let run = RunParts::open(recordings)?;
+    window_summary(&run, &run.scalar_channels()?, from_s, to_s)
+}
+
+/// [`summary_over_window`] of `run`, whose scalar channels (read by
+/// [`RunParts::scalar_channels`]) are `channels`.
+pub(super) fn window_summary(
+    run: &RunParts,
+    channels: &BTreeMap<String, ScalarSeries>,
+    from_s: f64,
+    to_s: Option<f64>,
+) -> Result<MachineSummary, ReportError> {
     let to_s = to_s.unwrap_or(f64::INFINITY);
+    let info = run.last();
+    let recording = info.path.as_path();
     if to_s <= from_s {
         return Err(ReportError::Window {
-            path: recordings
-                .last()
-                .expect("a run has at least one part")
-                .as_ref()
-                .to_path_buf(),
+            path: recording.to_path_buf(),
             reason: format!(
                 "the window {from_s}–{to_s} s is empty: its end must be later than its start"
             ),
         });
     }
-    let run = RunParts::open(recordings)?;
-    let info = run.last();
-    let recording = info.path.as_path();
     // The last part's file, and with several parts the run's blocks are all of theirs.
     let parts_note = if run.part_count() > 1 {
         format!(" (the run's parts: {})", run.file_names())
@@ -91,8 +98,7 @@ pub fn summary_over_window(
             (machine, false)
         }
     };
-    let channels = run.scalar_channels()?;
-    let blocks = sensor_blocks(&channels).map_err(&window_error)?;
+    let blocks = sensor_blocks(channels).map_err(&window_error)?;
     // A block belongs to the window its middle lies in, so that times rounded to a few
     // milliseconds still pick whole blocks (they are about 10 ms long).
     let window: Vec<SensorBlock> = blocks
