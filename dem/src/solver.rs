@@ -13,6 +13,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::body::{BodyFrame, BodyMotion, BodyState, Wrench};
+use crate::contact::law::constant_torque_rolling;
 use crate::contact::pairs::{owner_pass, LoopSettings, PairChunk};
 use crate::contact::walls::particle_walls;
 use crate::contact::{rolling_tag, Features, Kinematics, RollingModel};
@@ -162,6 +163,13 @@ struct Scratch {
     stressing_j: Vec<f64>,
     /// Partner sides of the crossing pairs' stressing energies (breakage only), J.
     partner_stressing_j: Vec<f64>,
+    /// Constant-torque rolling limit Σ μr Fn R' of each particle from its pairs (constant torque
+    /// only), N·m.
+    rolling_limit_nm: Vec<f64>,
+    /// Partner sides of the crossing pairs' rolling limits (constant torque only), N·m.
+    partner_rolling_limit_nm: Vec<f64>,
+    /// Rolling limit of each wall candidate (constant torque only), N·m.
+    wall_rolling_limit_nm: Vec<f64>,
 }
 
 /// The DEM solver of one scene.
@@ -1566,6 +1574,7 @@ fn select_kernel(f: &Features) -> ForcesFn {
                 rolling_tag::CONSTANT_TORQUE => {
                     compute_forces::<$t, { rolling_tag::CONSTANT_TORQUE }, $p, $b>
                 }
+                rolling_tag::CDT => compute_forces::<$t, { rolling_tag::CDT }, $p, $b>,
                 _ => compute_forces::<$t, { rolling_tag::EPSD }, $p, $b>,
             }
         };
@@ -1645,6 +1654,14 @@ fn compute_forces<
         dem.scratch.partner_stressing_j.resize(n_cross, 0.0);
         dem.scratch.stressing_j.resize(n, 0.0);
     }
+    let constant_torque = ROLLING == rolling_tag::CONSTANT_TORQUE;
+    if constant_torque {
+        dem.scratch.partner_rolling_limit_nm.resize(n_cross, 0.0);
+        dem.scratch.rolling_limit_nm.resize(n, 0.0);
+        dem.scratch
+            .wall_rolling_limit_nm
+            .resize(s.wall_list.len(), 0.0);
+    }
     dem.scratch
         .wall_wrench
         .resize(s.wall_list.len(), Wrench::default());
@@ -1657,6 +1674,12 @@ fn compute_forces<
     let mut stressing = split_if(
         BREAKAGE,
         &mut dem.scratch.stressing_j,
+        chunk_ends(),
+        n_chunks,
+    );
+    let mut rolling_limit = split_if(
+        constant_torque,
+        &mut dem.scratch.rolling_limit_nm,
         chunk_ends(),
         n_chunks,
     );
@@ -1680,6 +1703,12 @@ fn compute_forces<
             cross_ends(),
             n_chunks,
         );
+        let prolling_limit = split_if(
+            constant_torque,
+            &mut dem.scratch.partner_rolling_limit_nm,
+            cross_ends(),
+            n_chunks,
+        );
         let chunks: Vec<PairChunk> = force
             .iter_mut()
             .zip(torque.iter_mut())
@@ -1690,9 +1719,11 @@ fn compute_forces<
             .zip(ptorque)
             .zip(stressing.iter_mut())
             .zip(pstressing)
+            .zip(rolling_limit.iter_mut())
+            .zip(prolling_limit)
             .enumerate()
             .map(
-                |(c, ((((((((f, t), sh), ro), off), pf), pt), st), pst))| PairChunk {
+                |(c, ((((((((((f, t), sh), ro), off), pf), pt), st), pst), rl), prl))| PairChunk {
                     first: c * chunk_len,
                     force_n: f,
                     torque_nm: t,
@@ -1704,6 +1735,8 @@ fn compute_forces<
                     cross_base: cross_offsets[c] as usize,
                     stressing_j: st,
                     partner_stressing_j: pst,
+                    rolling_limit_nm: rl,
+                    partner_rolling_limit_nm: prl,
                 },
             )
             .collect();
@@ -1721,6 +1754,12 @@ fn compute_forces<
     let wall_ends = || chunk_ends().map(|e| wall_offsets[e] as usize);
     let history = split_at_ends(&mut wl.history, wall_ends());
     let wrench = split_at_ends(&mut dem.scratch.wall_wrench, wall_ends());
+    let wall_rolling_limit = split_if(
+        constant_torque,
+        &mut dem.scratch.wall_rolling_limit_nm,
+        wall_ends(),
+        n_chunks,
+    );
     let position = split_at_ends(&mut p.position_m, chunk_ends());
     let velocity = split_at_ends(&mut p.velocity_m_s, chunk_ends());
     let spin = split_at_ends(&mut p.spin_rad_s, chunk_ends());
@@ -1735,6 +1774,7 @@ fn compute_forces<
     let pforce = &dem.scratch.partner_force_n;
     let ptorque = &dem.scratch.partner_torque_nm;
     let pstressing = &dem.scratch.partner_stressing_j;
+    let prolling_limit = &dem.scratch.partner_rolling_limit_nm;
     let rev_offsets = &pairs.reverse_offsets;
     let rev_slot = &pairs.reverse_slot;
     let walls = &dem.walls;
@@ -1755,70 +1795,118 @@ fn compute_forces<
         .zip(history)
         .zip(wrench)
         .zip(stressing)
+        .zip(rolling_limit)
+        .zip(wall_rolling_limit)
         .enumerate()
-        .map(|(c, ((((((((f, t), x), v), w), kin), hist), wr), st))| {
-            let first = c * chunk_len;
-            let wall_base = wall_offsets[first] as usize;
-            let mut max_sq = 0.0f64;
-            for k in 0..f.len() {
-                let i = first + k;
-                let mut fi = f[k];
-                let mut ti = t[k];
-                let mut stressing_j = if BREAKAGE { st[k] } else { 0.0 };
-                for &slot in &rev_slot[rev_offsets[i] as usize..rev_offsets[i + 1] as usize] {
-                    fi += pforce[slot as usize];
-                    ti += ptorque[slot as usize];
+        .map(
+            |(c, ((((((((((f, t), x), v), w), kin), hist), wr), st), rl), wrl))| {
+                let first = c * chunk_len;
+                let wall_base = wall_offsets[first] as usize;
+                let mut max_sq = 0.0f64;
+                for k in 0..f.len() {
+                    let i = first + k;
+                    let mut fi = f[k];
+                    let mut ti = t[k];
+                    let mut stressing_j = if BREAKAGE { st[k] } else { 0.0 };
+                    let mut rolling_limit_nm = if constant_torque { rl[k] } else { 0.0 };
+                    for &slot in &rev_slot[rev_offsets[i] as usize..rev_offsets[i + 1] as usize] {
+                        fi += pforce[slot as usize];
+                        ti += ptorque[slot as usize];
+                        if BREAKAGE {
+                            stressing_j += pstressing[slot as usize];
+                        }
+                        if constant_torque {
+                            rolling_limit_nm += prolling_limit[slot as usize];
+                        }
+                    }
+                    let (w0, w1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
+                    if w1 > w0 {
+                        // The packed data holds this step's velocities (the kick comes after).
+                        particle_walls::<TANGENTIAL, ROLLING, BREAKAGE>(
+                            &kin[k],
+                            &settings,
+                            walls,
+                            bodies,
+                            &wall_candidate[w0..w1],
+                            &mut hist[w0 - wall_base..w1 - wall_base],
+                            &mut wr[w0 - wall_base..w1 - wall_base],
+                            &mut fi,
+                            &mut ti,
+                            &mut stressing_j,
+                            if constant_torque {
+                                &mut wrl[w0 - wall_base..w1 - wall_base]
+                            } else {
+                                &mut []
+                            },
+                            &mut rolling_limit_nm,
+                        );
+                    }
+                    let c = Constants::of(inv_mass, inv_inertia, radius, material, i);
+                    if constant_torque && rolling_limit_nm > 0.0 {
+                        let rolling_nm = rolling_resistance(
+                            rolling_limit_nm,
+                            w[k],
+                            ti,
+                            dt * c.inv_inertia_per_kg_m2,
+                        );
+                        ti += rolling_nm;
+                        // The walls' share, by their part of the limit (their reaction, kept apart
+                        // from the contact torque as the other rolling models' is).
+                        let share = -rolling_nm / rolling_limit_nm;
+                        for candidate in w0 - wall_base..w1 - wall_base {
+                            wr[candidate].rolling_torque_nm = wrl[candidate] * share;
+                        }
+                    }
+                    f[k] = fi;
+                    t[k] = ti;
                     if BREAKAGE {
-                        stressing_j += pstressing[slot as usize];
+                        st[k] = stressing_j;
+                    }
+                    if finish == Finish::Nothing {
+                        continue;
+                    }
+                    v[k] += (half * c.inv_mass_per_kg) * fi;
+                    w[k] += (half * c.inv_inertia_per_kg_m2) * ti;
+                    if finish == Finish::KickAndDrift {
+                        let d = half_kick_and_drift(
+                            c,
+                            fi,
+                            ti,
+                            build[i],
+                            half,
+                            dt,
+                            &mut x[k],
+                            &mut v[k],
+                            &mut w[k],
+                            &mut kin[k],
+                        );
+                        max_sq = nan_max(max_sq, d);
                     }
                 }
-                let (w0, w1) = (wall_offsets[i] as usize, wall_offsets[i + 1] as usize);
-                if w1 > w0 {
-                    // The packed data holds this step's velocities (the kick comes after).
-                    particle_walls::<TANGENTIAL, ROLLING, BREAKAGE>(
-                        &kin[k],
-                        &settings,
-                        walls,
-                        bodies,
-                        &wall_candidate[w0..w1],
-                        &mut hist[w0 - wall_base..w1 - wall_base],
-                        &mut wr[w0 - wall_base..w1 - wall_base],
-                        &mut fi,
-                        &mut ti,
-                        &mut stressing_j,
-                    );
-                }
-                f[k] = fi;
-                t[k] = ti;
-                if BREAKAGE {
-                    st[k] = stressing_j;
-                }
-                if finish == Finish::Nothing {
-                    continue;
-                }
-                let c = Constants::of(inv_mass, inv_inertia, radius, material, i);
-                v[k] += (half * c.inv_mass_per_kg) * fi;
-                w[k] += (half * c.inv_inertia_per_kg_m2) * ti;
-                if finish == Finish::KickAndDrift {
-                    let d = half_kick_and_drift(
-                        c,
-                        fi,
-                        ti,
-                        build[i],
-                        half,
-                        dt,
-                        &mut x[k],
-                        &mut v[k],
-                        &mut w[k],
-                        &mut kin[k],
-                    );
-                    max_sq = nan_max(max_sq, d);
-                }
-            }
-            max_sq
-        })
+                max_sq
+            },
+        )
         .reduce(|| 0.0, nan_max)
         .sqrt()
+}
+
+/// The constant-torque rolling resistance of a particle for this step, N·m: against the spin it
+/// would reach over the step's two half kicks without it (`spin_rad_s`, the spin at the half
+/// step, plus `spin_per_torque` · `torque_nm`), at most stopping that spin (see
+/// [`constant_torque_rolling`]). Both half kicks apply the same torque, so the step ends with
+/// the spin reduced along its own direction, never reversed.
+#[inline(always)]
+fn rolling_resistance(
+    limit_nm: f64,
+    spin_rad_s: DVec3,
+    torque_nm: DVec3,
+    spin_per_torque: f64,
+) -> DVec3 {
+    constant_torque_rolling(
+        limit_nm,
+        spin_rad_s + spin_per_torque * torque_nm,
+        spin_per_torque,
+    )
 }
 
 /// The larger of two squared displacements; NaN wins, so a non-finite state is never missed.

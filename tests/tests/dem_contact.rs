@@ -228,7 +228,7 @@ fn oblique_impact(e: f64) -> ((f64, f64), (f64, f64)) {
 /// of rolling towards +x; it reads −2.5 μ (1 + e) v_n / R about t̂ × n̂. The rebound tangential
 /// velocity is v_t − μ (1 + e) v_n. Each within 1 %, for e = 0.9 and e = 1 (for e = 0.9 the
 /// tensile end of unloading adds 0.2 % to the friction impulse, see the ignored test below).
-/// The lever R − δ of the wall torque makes the spin about δ/R ≈ 0.2 % low.
+/// The lever R − δ/2 of the wall torque makes the spin about δ/(2R) ≈ 0.1 % low.
 #[test]
 fn oblique_impact_in_gross_sliding() {
     with_threads(1, || {
@@ -254,7 +254,7 @@ fn oblique_impact_in_gross_sliding() {
 /// 140.63, +6.5 %): the Coulomb limit is μ |Fn|, and without tension clipping Fn turns
 /// attractive at the end of unloading, so the friction impulse in gross sliding is
 /// μ ∫|Fn| dt, not μ ∫Fn dt = μ m (1 + e) v_n. The excess of ∫|Fn| over ∫Fn is 6.7 % for
-/// e = 0.5 (e = 0.15: 24 %, e = 0.2: 21 %, e = 0.9: 0.2 %); the lever R − δ takes 0.2 % off.
+/// e = 0.5 (e = 0.15: 24 %, e = 0.2: 21 %, e = 0.9: 0.2 %); the lever R − δ/2 takes 0.1 % off.
 #[test]
 #[ignore = "Coulomb limit μ|Fn| acts in the tensile end of unloading: spin 6.5 % high at e = 0.5"]
 fn oblique_impact_in_gross_sliding_damped() {

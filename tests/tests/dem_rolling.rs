@@ -188,3 +188,180 @@ fn epsd_rolling_resistance_stops_sphere_below_mu_r() {
         assert!(moved.abs() < 1e-8, "crept {moved} m");
     });
 }
+
+/// Constant-torque rolling resistance, μr = 0.1, μs = 0.5, tan α = 0.05 < μr: a sphere launched
+/// rolling down the slope at 20 mm/s decelerates at (5/7) g (sin α − μr cos α R'/R) within 1 %
+/// (first 20 ms; R' = R − δ/2 the lever), stops, and stays at rest: over 0.1 s to 0.2 s its speed
+/// stays below 1 µm/s and it moves less than 10 nm. (Applied explicitly, the torque would
+/// reverse the spin of the resting sphere every step, 1.2·10⁻³ rad/s each way: 5 µm/s.)
+#[test]
+fn constant_torque_stops_sphere_below_mu_r() {
+    with_threads(1, || {
+        let (slope, mu_r) = (0.05f64.atan(), 0.1);
+        let mut dem = incline(slope, 0.5, mu_r, RollingModel::ConstantTorque, 0.02);
+        let (a, _) = acceleration(&mut dem, 0.002, 0.022);
+        let expected = 5.0 / 7.0 * GRAVITY_M_S2 * (slope.sin() - mu_r * slope.cos());
+        let error = relative_error(a, expected);
+        dem.advance(0.1 - 0.022).unwrap();
+        let x0 = dem.particles().position_m[0].x;
+        let mut fastest = 0.0f64;
+        for _ in 0..100 {
+            dem.advance(0.001).unwrap();
+            fastest = fastest.max(dem.particles().velocity_m_s[0].length());
+        }
+        let moved = dem.particles().position_m[0].x - x0;
+        println!(
+            "constant torque: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); at rest: fastest \
+             {fastest:.2e} m/s, moved {moved:.2e} m in 0.1 s"
+        );
+        assert!(error < 0.01, "a = {a} vs {expected}");
+        assert!(fastest < 1e-6, "still moving at {fastest} m/s");
+        assert!(moved.abs() < 1e-8, "crept {moved} m");
+    });
+}
+
+/// Load of the heavily loaded sphere: the acceleration that presses it on the plane, m/s²
+/// (an 80 N contact on an 8 mm pellet, as in the nip).
+const HEAVY_LOAD_M_S2: f64 = 1.0e5;
+
+/// Rolling friction of the heavily loaded sphere: its stop takes about five periods of its
+/// tangential contact spring (53 µs), so that the rigid-contact closed form applies.
+const HEAVY_LOAD_MU_R: f64 = 0.05;
+
+/// The heavily loaded sphere rolling at `speed_m_s` on the flat steel plane with constant-torque
+/// rolling resistance μr = [`HEAVY_LOAD_MU_R`], μs = 0.5, time step `dt_s`; returns the spin ω_y after each step
+/// until `duration_s`, and the sphere's speed at the end.
+fn heavily_loaded_roll(dt_s: f64, speed_m_s: f64, duration_s: f64) -> (Vec<f64>, f64) {
+    let mut config = config(dt_s, DVec3::new(0.0, 0.0, -HEAVY_LOAD_M_S2));
+    config.rolling = RollingModel::ConstantTorque;
+    let mut dem = Dem::new(
+        config,
+        ore_and_steel(interaction(RESTITUTION, 0.5, HEAVY_LOAD_MU_R)),
+        vec![fixed_body("floor")],
+        vec![plane_wall("floor", 0, STEEL, DVec3::ZERO, DVec3::Z)],
+    )
+    .unwrap();
+    let load_n = sphere_mass_kg(&ore(), RADIUS_M) * HEAVY_LOAD_M_S2;
+    let overlap_m = hertz_overlap_m(effective_modulus_pa(&ore(), &steel()), RADIUS_M, load_n);
+    let mut p = sphere(
+        RADIUS_M,
+        ORE,
+        DVec3::new(0.0, 0.0, RADIUS_M - overlap_m),
+        DVec3::new(speed_m_s, 0.0, 0.0),
+    );
+    p.spin_rad_s = DVec3::new(0.0, speed_m_s / (RADIUS_M - overlap_m), 0.0);
+    dem.add_particle(&p).unwrap();
+    let steps = (duration_s / dt_s).round() as usize;
+    let spins = (0..steps)
+        .map(|_| {
+            dem.advance(dt_s).unwrap();
+            dem.particles().spin_rad_s[0].y
+        })
+        .collect();
+    (spins, dem.particles().velocity_m_s[0].length())
+}
+
+/// A sphere pressed on the plane by 80 N (μr = 0.05: a rolling torque of 0.016 N·m, which at the
+/// nip's 2.35 µs step changes its spin by 7.3 rad/s a step) rolling at 1 m/s: its spin falls
+/// without ever changing sign, reaches zero and stays there (below 10⁻⁹ rad/s: the rounding of
+/// the half kicks leaves 10⁻¹⁵); the stop time matches
+/// v0 / a, a = (5/7) μr g' R'/R, within 5 % at 2.35 µs and within 1 % at 0.235 µs; at rest it
+/// moves at less than 1 µm/s. (Applied explicitly, the torque would flip the resting spin by
+/// ±7.3 rad/s every step.)
+#[test]
+fn constant_torque_stops_a_heavily_loaded_sphere_without_chattering() {
+    with_threads(1, || {
+        let speed = 1.0;
+        let load_n = sphere_mass_kg(&ore(), RADIUS_M) * HEAVY_LOAD_M_S2;
+        let overlap_m = hertz_overlap_m(effective_modulus_pa(&ore(), &steel()), RADIUS_M, load_n);
+        let lever_ratio = (RADIUS_M - 0.5 * overlap_m) / RADIUS_M;
+        let expected_s = speed / (5.0 / 7.0 * HEAVY_LOAD_MU_R * HEAVY_LOAD_M_S2 * lever_ratio);
+        for (dt, tolerance) in [(2.35e-6, 0.05), (2.35e-7, 0.01)] {
+            let (spins, final_speed) = heavily_loaded_roll(dt, speed, 6.0 * expected_s);
+            // Once stopped, the spin is zero but for the rounding of the half kicks (1e-15 rad/s).
+            let stopped = |w: f64| w.abs() < 1e-9;
+            let stop = spins
+                .iter()
+                .position(|&w| stopped(w))
+                .expect("the spin stops");
+            let reversed = spins[..stop].iter().any(|&w| w < 0.0);
+            let after: f64 = spins[stop..].iter().map(|w| w.abs()).fold(0.0, f64::max);
+            let stop_s = (stop + 1) as f64 * dt;
+            let error = relative_error(stop_s, expected_s);
+            println!(
+                "dt {dt:.3e} s: stops at {stop_s:.4e} s vs {expected_s:.4e} ({error:.2e}); \
+                 largest spin after {after:.1e} rad/s; final speed {final_speed:.1e} m/s"
+            );
+            assert!(!reversed, "dt {dt}: the spin changed sign");
+            assert!(
+                stopped(after),
+                "dt {dt}: the spin did not stay at zero ({after} rad/s)"
+            );
+            assert!(
+                error < tolerance,
+                "dt {dt}: stop at {stop_s} s vs {expected_s}"
+            );
+            assert!(
+                final_speed < 1e-6,
+                "dt {dt}: still moving at {final_speed} m/s"
+            );
+        }
+    });
+}
+
+/// Load of the pile test: the acceleration that presses the pile down, m/s² (a thousand times
+/// gravity: the top sphere's contacts carry about 3 N each).
+const PILE_LOAD_M_S2: f64 = 1.0e4;
+
+/// Four spheres in a tetrahedron on the plane (three touching on the floor, one resting on
+/// them), μs = 0.5, pressed down at a thousand times gravity, with constant-torque rolling
+/// resistance μr = 0.3: after settling for 50 ms, over the next 100 ms the top sphere moves
+/// less than 10 nm, every speed stays below 1 µm/s and every spin below 10⁻⁴ rad/s. (Applied
+/// explicitly, the rolling torque of the top sphere's contacts would flip its spin by about
+/// 1.4 rad/s every step.)
+#[test]
+fn loaded_pile_stays_at_rest_with_constant_torque() {
+    with_threads(1, || {
+        let mut config = config(DT_S, DVec3::new(0.0, 0.0, -PILE_LOAD_M_S2));
+        config.rolling = RollingModel::ConstantTorque;
+        let mut dem = Dem::new(
+            config,
+            ore_and_steel(interaction(RESTITUTION, 0.5, 0.3)),
+            vec![fixed_body("floor")],
+            vec![plane_wall("floor", 0, STEEL, DVec3::ZERO, DVec3::Z)],
+        )
+        .unwrap();
+        let r = RADIUS_M;
+        // Floor spheres at the corners of a triangle of side 2R, their centres R above.
+        let circum = 2.0 * r / 3f64.sqrt();
+        for k in 0..3 {
+            let a = k as f64 * 2.0 * std::f64::consts::PI / 3.0;
+            let at = DVec3::new(circum * a.cos(), circum * a.sin(), r);
+            dem.add_particle(&sphere(r, ORE, at, DVec3::ZERO)).unwrap();
+        }
+        let top_z = r + (4.0 * r * r - circum * circum).sqrt();
+        dem.add_particle(&sphere(r, ORE, DVec3::new(0.0, 0.0, top_z), DVec3::ZERO))
+            .unwrap();
+        dem.advance(0.05).unwrap();
+        let z0 = dem.particles().position_m[3].z;
+        let (mut fastest, mut fastest_spin) = (0.0f64, 0.0f64);
+        for _ in 0..100 {
+            dem.advance(0.001).unwrap();
+            let p = dem.particles();
+            for (v, w) in p.velocity_m_s.iter().zip(&p.spin_rad_s) {
+                fastest = fastest.max(v.length());
+                fastest_spin = fastest_spin.max(w.length());
+            }
+        }
+        let drop = z0 - dem.particles().position_m[3].z;
+        println!(
+            "pile: top moved {drop:.2e} m, fastest {fastest:.2e} m/s, spin {fastest_spin:.2e} rad/s"
+        );
+        assert!(drop.abs() < 1e-8, "the top sphere moved {drop} m");
+        assert!(fastest < 1e-6, "a sphere still moves at {fastest} m/s");
+        assert!(
+            fastest_spin < 1e-4,
+            "a sphere still spins at {fastest_spin} rad/s"
+        );
+    });
+}

@@ -517,6 +517,7 @@ impl Scene {
         let rolling = match (sim.rolling, sim.epsd_damping_ratio) {
             (RollingEntry::None, None) => RollingModel::None,
             (RollingEntry::ConstantTorque, None) => RollingModel::ConstantTorque,
+            (RollingEntry::Cdt, None) => RollingModel::Cdt,
             (RollingEntry::Epsd, ratio) => RollingModel::Epsd {
                 damping_ratio: ctx.non_negative(
                     "simulation.epsd_damping_ratio",

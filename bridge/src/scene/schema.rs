@@ -399,8 +399,12 @@ pub enum RollingEntry {
     /// No rolling resistance.
     #[default]
     None,
-    /// Constant torque μr |Fn| R against the spin (EDEM standard, LIGGGHTS `cdt`).
+    /// Constant torque μr Fn R' against the particle's own spin (EDEM standard, type A), applied
+    /// so that it never reverses a spin within a step.
     ConstantTorque,
+    /// LIGGGHTS' `rolling_friction cdt`: μr Fn R* against the relative spin, explicit (for peer
+    /// checks against LIGGGHTS).
+    Cdt,
     /// Elastic–plastic spring–dashpot (LIGGGHTS `epsd2`-like, type C).
     Epsd,
 }

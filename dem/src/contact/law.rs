@@ -1,6 +1,6 @@
 //! The force of one contact: Hertz normal force with restitution damping and no tension
-//! clipping, Mindlin tangential spring with history, damping and Coulomb limit (LIGGGHTS scheme),
-//! and the two rolling-resistance models.
+//! clipping, Mindlin tangential spring with history, damping and Coulomb limit (LIGGGHTS'
+//! sliding step), and the rolling-resistance models (docs/contact-law.md).
 
 use glam::DVec3;
 
@@ -76,9 +76,15 @@ impl<const L: usize> ContactLanes<L> {
     }
 
     /// Evaluates every lane: normal force (Hertz with restitution damping), and with
-    /// `TANGENTIAL` the Mindlin spring with damping, the Coulomb limit μs|Fn| on the whole
-    /// tangential force and, when sliding, the spring reset to carry the limited force alone
-    /// (LIGGGHTS' scheme, PHYSICS.md §2).
+    /// `TANGENTIAL` the Mindlin spring with history and damping under the Coulomb limit.
+    ///
+    /// The sliding step: the whole tangential force (spring and damping) is tested against
+    /// μs|Fn|; when it is over, the force is scaled to the limit and the spring by the same
+    /// factor. So |Ft| ≤ μs|Fn| at every step (the friction impulse of gross sliding stays
+    /// bounded) and the spring never stores the damping's share: in the attractive end of a
+    /// low-restitution contact it unloads with the normal force instead of being reset to carry
+    /// the whole limited force. Where the contact sticks this is LIGGGHTS' step; where it
+    /// slides, LIGGGHTS tests the spring alone and adds no damping (docs/contact-law.md).
     #[inline(always)]
     pub fn evaluate<const TANGENTIAL: bool>(&mut self, dt_s: f64) {
         for l in 0..L {
@@ -109,7 +115,6 @@ impl<const L: usize> ContactLanes<L> {
                 }
                 let st = sn * self.tangential_stiffness_ratio[l];
                 let tangential_damping = normal_damping * self.tangential_damping_ratio[l];
-                // Spring plus damping: the Coulomb limit bounds the whole tangential force.
                 let trial = [
                     -st * xi[0] - tangential_damping * vt[0],
                     -st * xi[1] - tangential_damping * vt[1],
@@ -118,18 +123,16 @@ impl<const L: usize> ContactLanes<L> {
                 let limit = self.friction[l] * normal_n.abs();
                 let trial_sq = trial[0] * trial[0] + trial[1] * trial[1] + trial[2] * trial[2];
                 let sliding = trial_sq > limit * limit;
-                // Gross sliding: the force scaled to the limit and carried by the spring alone
-                // (no damping while sliding). Both branches are computed: SIMD lanes differ.
+                // Sliding: force and spring scaled alike. Both branches are computed: SIMD lanes
+                // differ.
                 let scale = if sliding {
                     limit / trial_sq.max(f64::MIN_POSITIVE).sqrt()
                 } else {
                     1.0
                 };
-                let spring_reset = -1.0 / st;
                 for c in 0..3 {
-                    let f = trial[c] * scale;
-                    self.tangential_n[c][l] = f;
-                    self.shear_m[c][l] = if sliding { f * spring_reset } else { xi[c] };
+                    self.tangential_n[c][l] = trial[c] * scale;
+                    self.shear_m[c][l] = xi[c] * scale;
                 }
             }
         }
@@ -225,13 +228,45 @@ pub fn epsd_torque(
     torque
 }
 
-/// Unit vector along `spin`, or zero for no spin (the constant-torque model's direction).
+/// LIGGGHTS' `cdt` rolling torque on i of one contact (the torque on j is its negative):
+/// μr Fn `lever_m` against the relative spin ωi − ωj, its component along the normal removed.
+///
+/// `elastic_normal_n`: the elastic part of the normal force, N; `lever_m`: R* for a pair,
+/// R − δ/2 for a wall; `relative_spin_rad_s`: ωi − ωj (a wall: ωi − ω_wall).
 #[inline(always)]
-pub fn spin_direction(spin_rad_s: DVec3) -> DVec3 {
-    let len_sq = spin_rad_s.length_squared();
-    if len_sq > 0.0 {
-        spin_rad_s * (1.0 / len_sq.sqrt())
-    } else {
-        DVec3::ZERO
+pub fn cdt_torque(
+    mu_r: f64,
+    elastic_normal_n: f64,
+    lever_m: f64,
+    n: DVec3,
+    relative_spin_rad_s: DVec3,
+) -> DVec3 {
+    let spin_sq = relative_spin_rad_s.length_squared();
+    if spin_sq == 0.0 {
+        return DVec3::ZERO;
     }
+    let torque = (mu_r * elastic_normal_n * lever_m / spin_sq.sqrt()) * relative_spin_rad_s;
+    -(torque - torque.dot(n) * n)
+}
+
+/// The constant-torque rolling resistance of one particle over one step, N·m: the torque
+/// against `trial_spin_rad_s` (the spin the step would end with without it) of magnitude
+/// `limit_nm` (the sum of its contacts' μr Fn R'), or less where that would stop the spin
+/// within the step: then exactly the torque that stops it. So the spin is never reversed and a
+/// particle whose other torques the contacts can hold stays without spin, as under Coulomb
+/// friction.
+///
+/// `spin_per_torque`: dt / I, rad/s per N·m (the spin one N·m adds over the step).
+#[inline(always)]
+pub fn constant_torque_rolling(
+    limit_nm: f64,
+    trial_spin_rad_s: DVec3,
+    spin_per_torque: f64,
+) -> DVec3 {
+    let spin = trial_spin_rad_s.length();
+    if spin == 0.0 {
+        return DVec3::ZERO;
+    }
+    let torque_nm = limit_nm.min(spin / spin_per_torque);
+    -(torque_nm / spin) * trial_spin_rad_s
 }

@@ -10,15 +10,22 @@ pub mod law;
 pub mod pairs;
 pub mod walls;
 
-/// Rolling-resistance model of a scene.
+/// Rolling-resistance model of a scene (docs/contact-law.md, "Rolling resistance").
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum RollingModel {
     /// No rolling resistance.
     #[default]
     None,
-    /// EDEM "standard" / LIGGGHTS `cdt` (type A): constant torque μr |Fn| R' against the
-    /// body's own spin.
+    /// EDEM's "standard" constant directional torque (type A): each contact resists the
+    /// particle's own spin with μr Fn R', Fn the elastic normal force and R' the distance from
+    /// the centre to the contact point. The particle's contacts together may at most stop its
+    /// spin within a step, never reverse it: applied as a friction in the time integration.
     ConstantTorque,
+    /// LIGGGHTS' `rolling_friction cdt`, as LIGGGHTS computes it: μr Fn R* against the pair's
+    /// relative spin (ωi − ωj; a wall's: ωi − ω_wall, with lever R − δ/2), on both particles, the
+    /// torsion part removed; evaluated explicitly, so it can reverse a spin within a step (kept
+    /// for peer checks against LIGGGHTS).
+    Cdt,
     /// Elastic–plastic spring–dashpot (type C, Ai et al. 2011), with viscous damping ratio
     /// `damping_ratio` below full mobilisation.
     Epsd {
@@ -31,10 +38,12 @@ pub enum RollingModel {
 pub mod rolling_tag {
     /// No rolling resistance.
     pub const NONE: u8 = 0;
-    /// Constant directional torque.
+    /// Constant directional torque against the own spin, applied in the integration.
     pub const CONSTANT_TORQUE: u8 = 1;
     /// Elastic–plastic spring–dashpot.
     pub const EPSD: u8 = 2;
+    /// LIGGGHTS' `cdt`, against the relative spin.
+    pub const CDT: u8 = 3;
 }
 
 impl RollingModel {
@@ -43,6 +52,7 @@ impl RollingModel {
         match self {
             RollingModel::None => rolling_tag::NONE,
             RollingModel::ConstantTorque => rolling_tag::CONSTANT_TORQUE,
+            RollingModel::Cdt => rolling_tag::CDT,
             RollingModel::Epsd { .. } => rolling_tag::EPSD,
         }
     }
@@ -130,11 +140,5 @@ impl Kinematics {
     #[inline(always)]
     pub fn mass_kg(&self) -> f64 {
         1.0 / self.inv_mass_per_kg as f64
-    }
-
-    /// Unit vector along the spin (zero without spin), for the constant-torque rolling model.
-    #[inline(always)]
-    pub fn spin_direction(&self) -> DVec3 {
-        law::spin_direction(self.spin_rad_s())
     }
 }

@@ -9,7 +9,7 @@
 
 use glam::DVec3;
 
-use super::law::{epsd_torque, ContactForce, ContactLanes};
+use super::law::{cdt_torque, epsd_torque, ContactForce, ContactLanes};
 use super::{rolling_tag, Kinematics};
 use crate::material::MaterialTable;
 use crate::neighbor::Periodic;
@@ -58,6 +58,12 @@ pub struct PairChunk<'a> {
     /// The chunk's partner-buffer segment: stressing energy of the partner of each crossing pair
     /// (empty without breakage), J.
     pub partner_stressing_j: &'a mut [f64],
+    /// Constant-torque rolling limit Σ μr Fn R' of each particle of the chunk from the pairs
+    /// inside it (written; empty unless the rolling model is the constant torque), N·m.
+    pub rolling_limit_nm: &'a mut [f64],
+    /// The chunk's partner-buffer segment: the rolling limit of the partner of each crossing
+    /// pair (empty unless constant torque), N·m.
+    pub partner_rolling_limit_nm: &'a mut [f64],
 }
 
 /// How many pairs ahead the sweep asks for a partner's cache line.
@@ -142,6 +148,10 @@ pub fn owner_pass<
     if BREAKAGE {
         chunk.stressing_j.fill(0.0);
         chunk.partner_stressing_j.fill(0.0);
+    }
+    if ROLLING == rolling_tag::CONSTANT_TORQUE {
+        chunk.rolling_limit_nm.fill(0.0);
+        chunk.partner_rolling_limit_nm.fill(0.0);
     }
     let mut batch = Batch::new();
     // Reused by every batch: each one rewrites all its inputs.
@@ -315,12 +325,25 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
             torque_i = lever_i[l] * arm;
             torque_j = lever_j[l] * arm;
         }
+        // The constant torque is applied per particle in the integration: here only its limit.
+        let mut rolling_limit_nm = (0.0, 0.0);
         if ROLLING != rolling_tag::NONE {
             let law = s.laws.law(pi.material, pj.material);
+            let elastic_normal_n =
+                (2.0 / 3.0) * lanes.normal_stiffness_n_per_m[l] * lanes.overlap_m[l];
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
-                let m = law.rolling_friction * normal_n.abs();
-                torque_i -= (m * lever_i[l]) * pi.spin_direction();
-                torque_j -= (m * lever_j[l]) * pj.spin_direction();
+                let m = law.rolling_friction * elastic_normal_n;
+                rolling_limit_nm = (m * lever_i[l], m * lever_j[l]);
+            } else if ROLLING == rolling_tag::CDT {
+                let m = cdt_torque(
+                    law.rolling_friction,
+                    elastic_normal_n,
+                    lanes.radius_eff_m[l],
+                    n,
+                    pi.spin_rad_s() - pj.spin_rad_s(),
+                );
+                torque_i += m;
+                torque_j -= m;
             } else {
                 let (ri, rj) = (pi.radius_m, pj.radius_m);
                 let inertia_i = 1.4 * pi.mass_kg() * ri * ri;
@@ -347,6 +370,9 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
         }
         chunk.force_n[i_local] += f;
         chunk.torque_nm[i_local] += torque_i;
+        if ROLLING == rolling_tag::CONSTANT_TORQUE {
+            chunk.rolling_limit_nm[i_local] += rolling_limit_nm.0;
+        }
         // Stressing energy (PHYSICS.md §4): the Hertz work (8/15) E* √R* δ^{5/2} = (4/15) Sn δ²
         // the contact holds, shared by stiffness. It grows only while the overlap does; what
         // unloading gives back is no longer counted.
@@ -370,12 +396,18 @@ fn evaluate_batch<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: boo
             if BREAKAGE {
                 chunk.stressing_j[j_local] += stressing_j;
             }
+            if ROLLING == rolling_tag::CONSTANT_TORQUE {
+                chunk.rolling_limit_nm[j_local] += rolling_limit_nm.1;
+            }
         } else {
             let slot = cross_slot[k] as usize - chunk.cross_base;
             chunk.partner_force_n[slot] = -f;
             chunk.partner_torque_nm[slot] = torque_j;
             if BREAKAGE {
                 chunk.partner_stressing_j[slot] = stressing_j;
+            }
+            if ROLLING == rolling_tag::CONSTANT_TORQUE {
+                chunk.partner_rolling_limit_nm[slot] = rolling_limit_nm.1;
             }
         }
     }

@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 
-use super::law::{epsd_torque, hertz_mindlin};
+use super::law::{cdt_torque, epsd_torque, hertz_mindlin};
 use super::pairs::LoopSettings;
 use super::{rolling_tag, Kinematics};
 use crate::body::{BodyFrame, Wrench};
@@ -13,7 +13,10 @@ use crate::Wall;
 /// Adds the wall contacts of particle `pi` to `force`/`torque`, updates each candidate's history
 /// and writes the wrench each candidate puts on its wall's body (force, torque about the body
 /// origin, rolling torque separately). With `BREAKAGE`, adds the particle's share of the
-/// contacts' Hertz work to `stressing_j` (see `pairs`).
+/// contacts' Hertz work to `stressing_j` (see `pairs`). With the constant-torque rolling model,
+/// writes each candidate's rolling limit Σ μr Fn R' to `rolling_limit_out` and adds it to
+/// `rolling_limit_nm`; the torque itself is applied, and shared back onto the candidates'
+/// wrenches, by the integration.
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE: bool>(
@@ -27,6 +30,8 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE:
     force: &mut DVec3,
     torque: &mut DVec3,
     stressing_j: &mut f64,
+    rolling_limit_out: &mut [f64],
+    rolling_limit_nm: &mut f64,
 ) {
     let (xi, vi, wi, ri, mi) = (
         pi.position_m,
@@ -47,10 +52,12 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE:
         let mut taken = 0u32;
         let mut new = WallHistory::default();
         let mut wrench = Wrench::default();
+        let mut candidate_limit_nm = 0.0;
         for t in touches.as_slice() {
             let n = frame.rotate_to_world(t.normal);
             let point = frame.to_world(t.point);
-            let lever = ri - t.overlap_m;
+            // The contact point halfway into the overlap, as for a pair and as LIGGGHTS.
+            let lever = ri - 0.5 * t.overlap_m;
             let v_rel = vi - lever * wi.cross(n) - body.point_velocity(point);
             let law = s.laws.law(pi.material, wall.material);
             let (mut shear, mut rolling) = history_of(&old, t.element, &touches, &mut taken);
@@ -62,9 +69,17 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE:
                 *stressing_j += law.stressing_share * law.stressing_scale * work_j;
             }
             let mut rolling_torque = DVec3::ZERO;
+            let elastic_normal_n = (2.0 / 3.0) * cf.normal_stiffness_n_per_m * t.overlap_m;
             if ROLLING == rolling_tag::CONSTANT_TORQUE {
-                rolling_torque =
-                    -(law.rolling_friction * cf.normal_n.abs() * lever) * pi.spin_direction();
+                candidate_limit_nm += law.rolling_friction * elastic_normal_n * lever;
+            } else if ROLLING == rolling_tag::CDT {
+                rolling_torque = cdt_torque(
+                    law.rolling_friction,
+                    elastic_normal_n,
+                    lever,
+                    n,
+                    wi - body.spin_rad_s,
+                );
             } else if ROLLING == rolling_tag::EPSD {
                 rolling_torque = epsd_torque(
                     law,
@@ -94,6 +109,10 @@ pub fn particle_walls<const TANGENTIAL: bool, const ROLLING: u8, const BREAKAGE:
         }
         history[c] = new;
         wrench_out[c] = wrench;
+        if ROLLING == rolling_tag::CONSTANT_TORQUE {
+            rolling_limit_out[c] = candidate_limit_nm;
+            *rolling_limit_nm += candidate_limit_nm;
+        }
     }
 }
 
