@@ -341,8 +341,11 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     );
 }
 
-/// Every figure of `a` is `b`'s to 1e-7 relative (the block times are recorded to the
-/// nanosecond, and the blocks last about 10 ms), the window's note and steadiness aside.
+/// Every figure of `a` is `b`'s to 1e-6 relative, the window's note and steadiness aside. The
+/// block times are recorded to the nanosecond and the blocks last about 10 ms, so each block's
+/// weight is known to 1e-7; a mean of blocks of either sign (the power of a short run's first
+/// blocks: −1015.0989 W from the recording, −1015.0991 W in the run, industrial-overburden) can
+/// cancel that up by a few times.
 fn assert_same_figures(a: &MachineSummary, b: &MachineSummary, name: &str) {
     fn compare(a: &serde_json::Value, b: &serde_json::Value, at: &str, name: &str) {
         use serde_json::Value;
@@ -364,7 +367,7 @@ fn assert_same_figures(a: &MachineSummary, b: &MachineSummary, name: &str) {
             (Value::Number(x), Value::Number(y)) => {
                 let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
                 assert!(
-                    (x - y).abs() <= 1e-7 * x.abs().max(y.abs()) + 1e-15,
+                    (x - y).abs() <= 1e-6 * x.abs().max(y.abs()) + 1e-15,
                     "{name}: {at}: {x} from the recording, {y} in the run"
                 );
             }
