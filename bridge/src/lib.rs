@@ -4,6 +4,7 @@ pub mod bench;
 pub mod cosim;
 pub mod hydraulics;
 pub mod machine;
+pub mod output_files;
 pub mod pbm;
 pub mod record;
 pub mod report;

@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 use hpgr_bridge::bench::{breakage_cost, coupling, dense_bed, scaling};
 use hpgr_bridge::cosim::StepControl;
 use hpgr_bridge::machine::Generation;
+use hpgr_bridge::output_files::{check_outputs, same_file, NamedFile};
 use hpgr_bridge::record::{RunMetadata, RESUMED_FROM_KEY, SCENE_KEY};
 use hpgr_bridge::run::checkpoint::{Checkpoint, CheckpointOptions, RunIdentity, DEFAULT_INTERVAL};
 use hpgr_bridge::run::interrupt::{end_by_stop_signal, stop_runs_on_signals};
@@ -69,6 +70,9 @@ enum Command {
         /// this file unless --checkpoint names another.
         #[arg(long, value_name = "FILE")]
         resume: Option<PathBuf>,
+        /// Replace output files that exist (--out, --summary, --final-particles, --checkpoint).
+        #[arg(long)]
+        force: bool,
     },
     /// Validates a scene without running it and describes it.
     Check {
@@ -117,6 +121,9 @@ enum Command {
         /// Write the summary to this JSON file.
         #[arg(long, value_name = "FILE.json")]
         summary: Option<PathBuf>,
+        /// Replace the --summary file if it exists.
+        #[arg(long)]
+        force: bool,
     },
     /// A full-length roll estimated from a periodic slice of its centre and a run of its ends
     /// (a short roll with both ends): prints its summary table and writes its summary JSON,
@@ -136,6 +143,9 @@ enum Command {
         /// Write the composed summary to this JSON file.
         #[arg(long, value_name = "FILE.json")]
         summary: Option<PathBuf>,
+        /// Replace the --summary file if it exists.
+        #[arg(long)]
+        force: bool,
     },
     /// The hybrid population-balance model (PHYSICS.md §8) on a machine run: the product's
     /// fineness per section along the rolls and in total.
@@ -300,6 +310,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             checkpoint,
             checkpoint_every_min,
             resume,
+            force,
         } => run_command(
             &scene,
             RunFlags {
@@ -314,6 +325,7 @@ fn dispatch(cli: Cli) -> Result<()> {
                 checkpoint,
                 checkpoint_every_min,
                 resume,
+                force,
             },
         ),
         Command::Check { scene, overrides } => check_command(&scene, &overrides),
@@ -338,14 +350,23 @@ fn dispatch(cli: Cli) -> Result<()> {
             from_s,
             to_s,
             summary,
-        } => window_summary_command(&recordings, from_s, to_s, summary.as_deref()),
+            force,
+        } => window_summary_command(&recordings, from_s, to_s, summary.as_deref(), force),
         Command::Compose {
             slice,
             ends,
             length_mm,
             estimate,
             summary,
-        } => compose_command(&slice, &ends, length_mm, estimate, summary.as_deref()),
+            force,
+        } => compose_command(
+            &slice,
+            &ends,
+            length_mm,
+            estimate,
+            summary.as_deref(),
+            force,
+        ),
         Command::Pbm {
             summary,
             feed,
@@ -430,22 +451,11 @@ fn load(path: &Path, overrides: &[SceneOverride], quick: bool) -> Result<(BuiltS
 /// often to write them, and the checkpoint to resume, refused unless it is of this run.
 fn checkpoints_of(
     flags: &RunFlags,
+    interval: Duration,
     scene: &BuiltScene,
     scene_text: &str,
     mbd: Option<MbdChoice>,
 ) -> Result<(Option<CheckpointOptions>, Option<Checkpoint>)> {
-    let interval = match flags.checkpoint_every_min {
-        None => DEFAULT_INTERVAL,
-        Some(m) => {
-            if flags.checkpoint.is_none() && flags.resume.is_none() {
-                bail!("--checkpoint-every-min needs --checkpoint FILE (or --resume FILE)");
-            }
-            match Duration::try_from_secs_f64(60.0 * m) {
-                Ok(d) if m > 0.0 => d,
-                _ => bail!("--checkpoint-every-min must be a number of minutes > 0, got {m}"),
-            }
-        }
-    };
     // A resumed run goes on writing its checkpoints where they were, unless told otherwise.
     let Some(path) = flags.checkpoint.clone().or_else(|| flags.resume.clone()) else {
         return Ok((None, None));
@@ -500,6 +510,55 @@ fn checkpoints_of(
     Ok((Some(options), resume))
 }
 
+/// The wall time between two checkpoints of `hpgr run` (`--checkpoint-every-min`).
+fn checkpoint_interval(flags: &RunFlags) -> Result<Duration> {
+    let Some(m) = flags.checkpoint_every_min else {
+        return Ok(DEFAULT_INTERVAL);
+    };
+    if flags.checkpoint.is_none() && flags.resume.is_none() {
+        bail!("--checkpoint-every-min needs --checkpoint FILE (or --resume FILE)");
+    }
+    match Duration::try_from_secs_f64(60.0 * m) {
+        Ok(d) if m > 0.0 => Ok(d),
+        _ => bail!("--checkpoint-every-min must be a number of minutes > 0, got {m}"),
+    }
+}
+
+/// Refuses, before `hpgr run` does any work, output files that cannot be written, that are the
+/// scene (at `scene`), the checkpoint resumed from or each other, or that exist (without
+/// `--force`; a resumed run's `--out` even with it). The checkpoint file may be the one resumed
+/// from: a resumed run goes on writing there.
+fn check_run_outputs(scene: &Path, flags: &RunFlags) -> Result<()> {
+    let mut inputs = vec![NamedFile::new("the scene", scene)];
+    let mut outputs = Vec::new();
+    for (name, path) in [
+        ("--out", &flags.out),
+        ("--summary", &flags.summary),
+        ("--final-particles", &flags.final_particles),
+    ] {
+        outputs.extend(path.as_deref().map(|p| NamedFile::new(name, p)));
+    }
+    if let Some(resume) = &flags.resume {
+        inputs.push(NamedFile::new("--resume", resume));
+    }
+    let in_place = |c: &Path| flags.resume.as_deref().is_some_and(|r| same_file(c, r));
+    if let Some(c) = flags.checkpoint.as_deref().filter(|c| !in_place(c)) {
+        outputs.push(NamedFile::new("--checkpoint", c));
+    }
+    if let (Some(p), Some(out)) = (&flags.resume, &flags.out) {
+        if out.exists() {
+            bail!(
+                "--out `{}` exists: a run resumed from `{}` records its part to a new file (the \
+                 earlier part's recording may be that one)",
+                out.display(),
+                p.display()
+            );
+        }
+    }
+    check_outputs(&inputs, &outputs, flags.force)?;
+    Ok(())
+}
+
 /// The flags of `hpgr run`.
 struct RunFlags {
     mbd: Option<String>,
@@ -513,6 +572,7 @@ struct RunFlags {
     checkpoint: Option<PathBuf>,
     checkpoint_every_min: Option<f64>,
     resume: Option<PathBuf>,
+    force: bool,
 }
 
 fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
@@ -524,6 +584,8 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     if flags.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
+    let interval = checkpoint_interval(&flags)?;
+    check_run_outputs(path, &flags)?;
     let mbd = flags
         .mbd
         .as_deref()
@@ -536,17 +598,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     }
     let pool = builder.build().context("building the thread pool")?;
     let (mut scene, scene_text) = load(path, &flags.overrides, flags.quick)?;
-    let (checkpoint, resume) = checkpoints_of(&flags, &scene, &scene_text, mbd)?;
-    if let (Some(p), Some(out)) = (&flags.resume, &flags.out) {
-        if out.exists() {
-            bail!(
-                "--out `{}` exists: a run resumed from `{}` records its part to a new file (the \
-                 earlier part's recording may be that one)",
-                out.display(),
-                p.display()
-            );
-        }
-    }
+    let (checkpoint, resume) = checkpoints_of(&flags, interval, &scene, &scene_text, mbd)?;
     let mut metadata = RunMetadata::new();
     metadata
         .insert("scene_file", path.display().to_string())
@@ -780,7 +832,17 @@ fn window_summary_command(
     from_s: f64,
     to_s: Option<f64>,
     out: Option<&Path>,
+    force: bool,
 ) -> Result<()> {
+    let inputs: Vec<NamedFile> = recordings
+        .iter()
+        .map(|r| NamedFile::new("the recording", r))
+        .collect();
+    let outputs: Vec<NamedFile> = out
+        .map(|p| NamedFile::new("--summary", p))
+        .into_iter()
+        .collect();
+    check_outputs(&inputs, &outputs, force)?;
     let machine = hpgr_bridge::report::summary_over_window(recordings, from_s, to_s)?;
     let names: Vec<String> = recordings.iter().map(|p| p.display().to_string()).collect();
     let json = serde_json::json!({
@@ -813,8 +875,15 @@ fn compose_command(
     length_mm: f64,
     estimate: hpgr_bridge::machine::EndsEstimate,
     out: Option<&Path>,
+    force: bool,
 ) -> Result<()> {
     use hpgr_bridge::pbm::read_machine_summary;
+    let inputs = [NamedFile::new("SLICE", slice), NamedFile::new("ENDS", ends)];
+    let outputs: Vec<NamedFile> = out
+        .map(|p| NamedFile::new("--summary", p))
+        .into_iter()
+        .collect();
+    check_outputs(&inputs, &outputs, force)?;
     let (slice_summary, ends_summary) = (read_machine_summary(slice)?, read_machine_summary(ends)?);
     let machine = hpgr_bridge::machine::compose_roll(
         &slice_summary,

@@ -309,7 +309,15 @@ impl<'a> Checkpoints<'a> {
             state,
         };
         checkpoint.write(&self.options.path).map_err(|e| {
-            RunError::Checkpoint(format!("{e} (the file keeps the checkpoint before)"))
+            // Say what the file holds now: a failed write leaves it as it was.
+            let kept = match self.written_s {
+                Some(t) => format!("the file keeps the checkpoint at t = {t:.6} s"),
+                None if self.options.path.exists() => {
+                    "the file keeps what it held before this run".into()
+                }
+                None => "no checkpoint was written".into(),
+            };
+            RunError::Checkpoint(format!("{e} ({kept})"))
         })?;
         self.last = Instant::now();
         self.written_s = Some(checkpoint.time_s);
