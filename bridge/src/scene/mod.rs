@@ -9,6 +9,7 @@ pub mod coupling;
 pub mod overrides;
 pub mod particle_csv;
 pub mod schema;
+mod strict;
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +17,7 @@ pub use build::BuiltScene;
 pub use coupling::{CoupledScene, MbdChoice};
 pub use overrides::SceneOverride;
 pub use schema::SceneFile;
+use strict::Strict;
 
 /// Where two scenes' texts differ as TOML: comments and layout aside, the order of keys kept.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -182,7 +184,8 @@ impl Scene {
         let name = path.display().to_string();
         let de = toml::Deserializer::parse(text)
             .map_err(|e| syntax_error(&name, text, String::new(), e))?;
-        let file: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
+        // Strict: a fixed-length array with elements to spare is an error, as one short is.
+        let file: SceneFile = serde_path_to_error::deserialize(Strict(de)).map_err(|e| {
             let key = e.path().to_string();
             let key = if key == "." { String::new() } else { key };
             syntax_error(&name, text, key, e.into_inner())

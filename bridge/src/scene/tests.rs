@@ -545,3 +545,57 @@ fn a_bad_override_errors_naming_its_key_and_the_file() {
         assert!(e.contains(why), "{bad}: {e}");
     }
 }
+
+#[test]
+fn a_fixed_length_array_too_long_errors_as_one_too_short() {
+    // In the file: the key, the file, the lengths found and expected, and where.
+    for (from, to, key, lengths) in [
+        (
+            "position_m = [0, 0, 0.01]",
+            "position_m = [-0.01, 0.0, 0.0, 7.0]",
+            "particles[0].position_m",
+            "invalid length 4, expected an array of length 3",
+        ),
+        (
+            "dt_s = 1e-6",
+            "dt_s = 1e-6\ngravity_m_per_s2 = [0, 0, 0, \"x\", true]",
+            "simulation.gravity_m_per_s2",
+            "invalid length 5, expected an array of length 3",
+        ),
+        (
+            "materials = [\"ore\", \"ore\"]",
+            "materials = [\"ore\", \"ore\", \"nonexistent\"]",
+            "interactions[0].materials",
+            "invalid length 3, expected an array of length 2",
+        ),
+        (
+            "normal = [0, 0, 1]",
+            "normal = [0, 0, 1, 0]",
+            "walls[0].plane.normal",
+            "invalid length 4",
+        ),
+    ] {
+        let e = parse(&BASE.replace(from, to)).unwrap_err();
+        assert_eq!(e.key(), key, "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("test.toml: ") && msg.contains(lengths) && msg.contains("(line "),
+            "{msg}"
+        );
+    }
+    let e = parse(&BASE.replace("position_m = [0, 0, 0.01]", "position_m = [0, 0]")).unwrap_err();
+    assert!(e.to_string().contains("invalid length 2"), "{e}");
+    // The same through --set.
+    let e = load_base_with(
+        "override-long",
+        &["particles[0].position_m=[-0.01, 0.0, 0.0, 7.0]"],
+    )
+    .unwrap_err();
+    assert_eq!(e.key(), "particles[0].position_m", "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("base.toml")
+            && msg.contains("invalid length 4, expected an array of length 3"),
+        "{msg}"
+    );
+}
