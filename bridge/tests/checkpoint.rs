@@ -504,3 +504,74 @@ fn a_killed_run_and_its_resumption_read_as_the_run_never_killed() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A checkpoint with one bit flipped anywhere, cut short or with bytes appended is refused
+/// before anything runs, naming the file, and never panics.
+#[test]
+fn a_damaged_checkpoint_is_refused_naming_the_file() {
+    let dir = test_dir("damaged");
+    let checkpoint = dir.join("c.ckpt");
+    hpgr_run(
+        TWO_SPHERES,
+        &["--threads", "1", "--until", "0.004", "--checkpoint"],
+        &[&checkpoint],
+    );
+    let whole = std::fs::read(&checkpoint).unwrap();
+    let damaged = dir.join("damaged.ckpt");
+    let refused = |bytes: &[u8], what: &str| {
+        std::fs::write(&damaged, bytes).unwrap();
+        let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .args(["run", TWO_SPHERES, "--threads", "1", "--until", "0.006"])
+            .arg("--resume")
+            .arg(&damaged)
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{what}: {e}");
+        assert!(!e.contains("panicked"), "{what}: {e}");
+        assert!(e.contains("damaged.ckpt"), "{what}: {e}");
+        e.into_owned()
+    };
+    let n = whole.len();
+    // The magic bytes, the state's start, its middle and end, the trailer's length and checksum.
+    for at in [
+        3,
+        16,
+        17,
+        40,
+        n / 3,
+        n / 2,
+        2 * n / 3,
+        n - 17,
+        n - 16,
+        n - 9,
+        n - 1,
+    ] {
+        for bit in [0, 7] {
+            let mut bytes = whole.clone();
+            bytes[at] ^= 1 << bit;
+            let e = refused(&bytes, &format!("bit {bit} of byte {at} of {n}"));
+            assert!(
+                e.contains("damaged or not whole")
+                    || e.contains("is not a checkpoint file")
+                    || e.contains("format version"),
+                "bit {bit} of byte {at}: {e}"
+            );
+        }
+    }
+    let mut appended = whole.clone();
+    appended.extend_from_slice(b"garbage");
+    let e = refused(&appended, "appended");
+    assert!(e.contains("bytes appended"), "{e}");
+    let e = refused(&whole[..n - 1], "cut");
+    assert!(e.contains("cut short"), "{e}");
+    // The file itself resumes.
+    let output = Command::new(env!("CARGO_BIN_EXE_hpgr"))
+        .args(["run", TWO_SPHERES, "--threads", "1", "--until", "0.006"])
+        .arg("--resume")
+        .arg(&checkpoint)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -393,6 +393,12 @@ pub struct FactoryState {
 }
 
 impl FactoryState {
+    /// Whether this state can be of a factory of `spec` (read back from a file, it may be
+    /// damaged): its next size class is one of the spec's.
+    pub fn fits(&self, spec: &FactorySpec) -> bool {
+        self.next_class < spec.sizes.classes.len()
+    }
+
     /// The state of `spec` before its first insertion, for particles of `density_kg_m3` (kg/m³,
     /// the density of the spec's material). `spec` must be valid ([`FactorySpec::validate`]).
     pub fn new(spec: &FactorySpec, density_kg_m3: f64) -> Self {

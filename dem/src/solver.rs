@@ -32,6 +32,8 @@ use crate::timestep::{rayleigh_time_s, MAX_FRACTION, WARN_FRACTION};
 use crate::wall::WallShape;
 use crate::DemError;
 
+mod state_check;
+
 /// A wall: a shape attached to a body, of a material.
 #[derive(Clone, Debug)]
 pub struct Wall {

@@ -210,7 +210,13 @@ impl Bed for DemBed<'_> {
     }
 
     fn deserialize_state(&self, bytes: &[u8]) -> Result<BedState, CosimError> {
-        Ok(BedState(Box::new(decode::<DemBedState>(bytes, "DEM bed")?)))
+        let state = decode::<DemBedState>(bytes, "DEM bed")?;
+        // A state read back from a file may not hold together: refused here, not a panic later.
+        let time_s = state.dem.time_s;
+        self.dem
+            .check_state(&state.dem)
+            .map_err(|source| CosimError::Dem { time_s, source })?;
+        Ok(BedState(Box::new(state)))
     }
 }
 

@@ -25,8 +25,85 @@ use crate::scene::SceneDifference;
 
 /// The first bytes of every checkpoint file; the last is the format's version. The body is not
 /// self-describing ([`state_bytes`]): raise the version with any change to the state types it
-/// holds (the solvers', the master's, the sensors', this module's).
-const MAGIC: &[u8; 16] = b"hpgr-checkpoint\x01";
+/// holds (the solvers', the master's, the sensors', this module's). Version 2 added the
+/// [`Trailer`].
+const MAGIC: &[u8; 16] = b"hpgr-checkpoint\x02";
+
+/// The last bytes of a checkpoint file: the body's length, bytes, and its FNV-1a 64 hash, both
+/// little-endian u64. A body cut, lengthened or with one bit changed is refused before it is
+/// decoded: the decoder would take most damage for other numbers, or panic on an index later.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Trailer {
+    body_len: u64,
+    fnv1a: u64,
+}
+
+impl Trailer {
+    const LEN: usize = 16;
+
+    fn to_bytes(self) -> [u8; Self::LEN] {
+        let mut bytes = [0; Self::LEN];
+        bytes[..8].copy_from_slice(&self.body_len.to_le_bytes());
+        bytes[8..].copy_from_slice(&self.fnv1a.to_le_bytes());
+        bytes
+    }
+
+    fn from_bytes(bytes: &[u8; Self::LEN]) -> Self {
+        let word = |k: usize| u64::from_le_bytes(bytes[k..k + 8].try_into().expect("8 bytes"));
+        Self {
+            body_len: word(0),
+            fnv1a: word(8),
+        }
+    }
+}
+
+/// FNV-1a 64 (Fowler–Noll–Vo) of the bytes written through it: a checksum that catches any
+/// one flipped bit and almost any other damage, without a dependency. Not against tampering.
+struct Fnv1a<W> {
+    inner: W,
+    hash: u64,
+    len: u64,
+}
+
+impl<W> Fnv1a<W> {
+    const OFFSET_BASIS: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+
+    fn new(inner: W) -> Self {
+        Self {
+            inner,
+            hash: Self::OFFSET_BASIS,
+            len: 0,
+        }
+    }
+
+    fn add(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.hash = (self.hash ^ u64::from(b)).wrapping_mul(Self::PRIME);
+        }
+        self.len += bytes.len() as u64;
+    }
+
+    /// The trailer of what went through it.
+    fn trailer(&self) -> Trailer {
+        Trailer {
+            body_len: self.len,
+            fnv1a: self.hash,
+        }
+    }
+}
+
+impl<W: Write> Write for Fnv1a<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.add(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
 
 /// Wall time between two checkpoints unless `--checkpoint-every-min` says otherwise.
 pub const DEFAULT_INTERVAL: Duration = Duration::from_secs(15 * 60);
@@ -172,15 +249,21 @@ impl Checkpoint {
                 MAGIC[15]
             ));
         }
-        let mut checkpoint: Checkpoint =
-            state_bytes::from_bytes(&bytes[MAGIC.len()..]).map_err(|e| {
-                format!(
-                    "`{}` cannot be read as a checkpoint of this hpgr (cut short, damaged, or \
+        let body = checked_body(&bytes[MAGIC.len()..]).map_err(|why| {
+            format!(
+                "`{}` is damaged or not whole ({why}); resume from an earlier checkpoint, or \
+                 run again",
+                path.display()
+            )
+        })?;
+        let mut checkpoint: Checkpoint = state_bytes::from_bytes(body).map_err(|e| {
+            format!(
+                "`{}` cannot be read as a checkpoint of this hpgr (cut short, damaged, or \
                      written by a build whose state differs; resume with the binary that wrote \
                      it): {e}",
-                    path.display()
-                )
-            })?;
+                path.display()
+            )
+        })?;
         checkpoint.path = path.to_path_buf();
         Ok(checkpoint)
     }
@@ -195,7 +278,12 @@ impl Checkpoint {
             let file = File::create(&partial).map_err(|e| e.to_string())?;
             let mut writer = BufWriter::new(file);
             writer.write_all(MAGIC).map_err(|e| e.to_string())?;
-            state_bytes::write_to(&mut writer, self)?;
+            let mut body = Fnv1a::new(&mut writer);
+            state_bytes::write_to(&mut body, self)?;
+            let trailer = body.trailer();
+            writer
+                .write_all(&trailer.to_bytes())
+                .map_err(|e| e.to_string())?;
             let file = writer.into_inner().map_err(|e| e.error().to_string())?;
             file.sync_all().map_err(|e| e.to_string())?;
             std::fs::rename(&partial, path).map_err(|e| e.to_string())
@@ -210,6 +298,29 @@ impl Checkpoint {
         let _ = File::open(folder.unwrap_or(Path::new("."))).and_then(|f| f.sync_all());
         Ok(())
     }
+}
+
+/// The body of a checkpoint file's `rest` (what follows the magic bytes) once its [`Trailer`]
+/// says it is whole and undamaged; else why not.
+fn checked_body(rest: &[u8]) -> Result<&[u8], String> {
+    let Some(body_len) = rest.len().checked_sub(Trailer::LEN) else {
+        return Err(format!("{} bytes after its magic bytes", rest.len()));
+    };
+    let (body, trailer) = rest.split_at(body_len);
+    let trailer = Trailer::from_bytes(trailer.try_into().expect("the trailer's length"));
+    if trailer.body_len != body_len as u64 {
+        return Err(format!(
+            "its state is {body_len} bytes, its trailer says {}: cut short, or with bytes \
+             appended",
+            trailer.body_len
+        ));
+    }
+    let mut hash = Fnv1a::new(std::io::sink());
+    hash.add(body);
+    if hash.trailer() != trailer {
+        return Err("its checksum does not match its state".into());
+    }
+    Ok(body)
 }
 
 /// The temporary file a checkpoint is written to before it replaces `path`: one per process,

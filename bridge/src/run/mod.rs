@@ -509,9 +509,11 @@ fn run_dem(
     let resumed = options.resume.is_some();
     if let Some(c) = options.resume.as_deref() {
         let restored = match &c.state {
+            // Checked first: a state that does not hold together would panic in the stepping.
             RunState::Dem(state) => scene
                 .dem
-                .set_state(state.as_ref().clone())
+                .check_state(state)
+                .and_then(|()| scene.dem.set_state(state.as_ref().clone()))
                 .map_err(|e| e.to_string()),
             RunState::Coupled(_) => Err("it is of a coupled run, the scene is pure DEM".into()),
         };
