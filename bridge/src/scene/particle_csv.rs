@@ -77,6 +77,17 @@ pub fn read_text(path: &Path) -> std::io::Result<String> {
     }
 }
 
+/// Longest text of a field that an error quotes whole, characters.
+const SHOWN_CHARS: usize = 40;
+
+/// `field` as an error quotes it: whole when short, else its start and `…`.
+fn shown(field: &str) -> String {
+    match field.char_indices().nth(SHOWN_CHARS) {
+        Some((at, _)) => format!("{}…", &field[..at]),
+        None => field.to_string(),
+    }
+}
+
 /// Column indices of one layout.
 struct Layout {
     position: [usize; 3],
@@ -105,10 +116,21 @@ fn layout(header: &str) -> Result<Layout, CsvProblem> {
         "wy_rad_per_s",
         "wz_rad_per_s",
     ];
+    // A scene may name any file (`/etc/passwd`): one whose first line names none of the columns
+    // is not a particle file, and its text is not quoted.
+    if !names.iter().any(|n| KNOWN.contains(n)) {
+        return Err(CsvProblem::at(
+            1,
+            "column 1: expected the header of a particle CSV file, a line naming its columns \
+             such as `id,radius_m,x_m,y_m,z_m`; this line names none of them (its text is not \
+             shown), so the file is not a particle file",
+        ));
+    }
     let unknown: Vec<String> = names
         .iter()
-        .filter(|n| n.is_empty() || !KNOWN.contains(n))
-        .map(|n| format!("`{n}`"))
+        .enumerate()
+        .filter(|(_, n)| n.is_empty() || !KNOWN.contains(n))
+        .map(|(k, n)| format!("`{}` (column {})", shown(n), k + 1))
         .collect();
     if !unknown.is_empty() {
         return Err(CsvProblem::at(
@@ -203,9 +225,12 @@ pub fn parse(text: &str) -> Result<Vec<CsvParticle>, CsvProblem> {
             ));
         }
         let num = |c: usize| -> Result<f64, CsvProblem> {
-            let v: f64 = fields[c]
-                .parse()
-                .map_err(|_| CsvProblem::at(line_no, format!("`{}` is not a number", fields[c])))?;
+            let v: f64 = fields[c].parse().map_err(|_| {
+                CsvProblem::at(
+                    line_no,
+                    format!("column {}: `{}` is not a number", c + 1, shown(fields[c])),
+                )
+            })?;
             if v.is_finite() {
                 Ok(v)
             } else {
@@ -285,7 +310,22 @@ mod tests {
         let e = parse("x_m,y_m,z_m,radius_m\n1,2,3\n").unwrap_err();
         assert_eq!(e.line, 2);
         let e = parse("x_m,y_m,z_m,radius_m\n1,2,3,abc\n").unwrap_err();
-        assert!(e.message.contains("`abc`"));
+        assert!(e.message.contains("column 4: `abc`"), "{}", e.message);
+    }
+
+    /// A file that is not a particle file is refused without its text in the error.
+    #[test]
+    fn a_file_that_is_not_a_particle_file_is_not_quoted() {
+        let e = parse("root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1\n").unwrap_err();
+        assert_eq!(e.line, 1);
+        assert!(
+            e.message.contains("column 1") && e.message.contains("not a particle file"),
+            "{}",
+            e.message
+        );
+        assert!(!e.message.contains("root"), "{}", e.message);
+        let e = parse(&format!("x_m,y_m,z_m,{}\n", "s".repeat(100))).unwrap_err();
+        assert!(e.message.contains("…` (column 4)"), "{}", e.message);
     }
 
     #[test]

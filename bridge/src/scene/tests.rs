@@ -599,3 +599,25 @@ fn a_fixed_length_array_too_long_errors_as_one_too_short() {
         "{msg}"
     );
 }
+
+/// A particle file that is no particle file (`../../etc/passwd`) is read relative to the scene,
+/// named, and refused without its text in the error.
+#[test]
+fn a_particle_file_that_is_not_one_is_named_and_not_quoted() {
+    let dir = scratch("not-csv");
+    std::fs::create_dir_all(dir.join("scenes")).unwrap();
+    std::fs::write(dir.join("passwd"), "root:x:0:0:root:/root:/bin/bash\n").unwrap();
+    let path = dir.join("scenes/scene.toml");
+    let text = format!("{BASE}\n[[particle_files]]\nfile = \"../passwd\"\nmaterial = \"ore\"\n");
+    std::fs::write(&path, text).unwrap();
+    let e = Scene::load(&path).unwrap().build().unwrap_err();
+    assert_eq!(e.key(), "particle_files[0].file");
+    let msg = e.to_string();
+    assert!(
+        msg.contains(&dir.join("scenes/../passwd").display().to_string())
+            && msg.contains("line 1: column 1")
+            && msg.contains("not a particle file"),
+        "{msg}"
+    );
+    assert!(!msg.contains("root:x"), "{msg}");
+}
