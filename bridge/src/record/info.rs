@@ -404,7 +404,7 @@ fn from_scan(path: &Path, size: u64) -> Result<RecordingInfo, RecordError> {
         ));
         if let Some(error) = &end.tail_error {
             notes.push(format!(
-                "the file ends inside a record, which was left out ({error})"
+                "the rest of the file cannot be read as records, and was left out ({error})"
             ));
         }
     } else {
@@ -609,5 +609,31 @@ mod tests {
         assert!(shorten(&long).starts_with(&"x".repeat(100)));
         assert!(shorten(&long).ends_with("(1 line, 150 bytes)"));
         assert_eq!(seconds(1_500_000_000), "1.500000000");
+    }
+
+    /// A header followed by zeros (what a file system may leave after a crash) is read up to
+    /// the zeros, not 9 bytes at a time through them as records of opcode 0.
+    #[test]
+    fn zeros_after_the_header_end_the_scan_at_once() {
+        let dir = std::env::temp_dir().join(format!("hpgr-info-zeros-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("zeros.mcap");
+        let mut bytes = mcap::MAGIC.to_vec();
+        // The header record: opcode 1, its length, then its profile and library strings.
+        let body = [0u32.to_le_bytes(), 0u32.to_le_bytes()].concat();
+        bytes.push(mcap::records::op::HEADER);
+        bytes.extend((body.len() as u64).to_le_bytes());
+        bytes.extend(&body);
+        bytes.resize(bytes.len() + 20_000_000, 0);
+        std::fs::write(&path, &bytes).unwrap();
+        let clock = std::time::Instant::now();
+        let info = info(&path).unwrap();
+        let took_s = clock.elapsed().as_secs_f64();
+        assert!(!info.finished && info.message_count == 0);
+        let note = info.note.unwrap_or_default();
+        assert!(note.contains("record 2 has opcode 0"), "{note}");
+        // 2.2 million zero records took 4.7 s before.
+        assert!(took_s < 1.0, "{took_s} s");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -49,7 +49,7 @@ pub(crate) struct ScanEnd {
     /// The data end record was reached.
     pub data_end: bool,
     /// Why reading stopped before the data end record, if it did: the file is cut inside a
-    /// record, or a record is damaged.
+    /// record, or a record is damaged or cannot be one (opcode 0).
     pub tail_error: Option<String>,
 }
 
@@ -146,6 +146,7 @@ pub(crate) fn scan(path: &Path, visitor: &mut impl Visitor) -> Result<ScanEnd, R
             .with_skip_end_magic(true)
             .with_record_length_limit(record_length_limit(size)),
     );
+    let mut records: u64 = 0;
     while let Some(event) = reader.next_event() {
         match event {
             Err(e) => {
@@ -163,6 +164,17 @@ pub(crate) fn scan(path: &Path, visitor: &mut impl Visitor) -> Result<ScanEnd, R
                 reader.notify_read(read);
             }
             Ok(LinearReadEvent::Record { data, opcode }) => {
+                // MCAP has no opcode 0: zeros (a file system's after a crash, or damage). Read
+                // on, each 9 zero bytes would be one more record to skip.
+                if opcode == 0 {
+                    end.tail_error = Some(format!(
+                        "record {} has opcode 0, which MCAP does not have (zeros or damage); \
+                         nothing from it on was read",
+                        records + 1
+                    ));
+                    break;
+                }
+                records += 1;
                 let record = match mcap::parse_record(opcode, data) {
                     Ok(record) => record,
                     Err(e) => {
