@@ -627,13 +627,22 @@ mod tests {
         bytes.resize(bytes.len() + 20_000_000, 0);
         std::fs::write(&path, &bytes).unwrap();
         let clock = std::time::Instant::now();
-        let info = info(&path).unwrap();
+        let read = info(&path).unwrap();
         let took_s = clock.elapsed().as_secs_f64();
-        assert!(!info.finished && info.message_count == 0);
-        let note = info.note.unwrap_or_default();
+        assert!(!read.finished && read.message_count == 0);
+        let note = read.note.unwrap_or_default();
         assert!(note.contains("record 2 has opcode 0"), "{note}");
         // 2.2 million zero records took 4.7 s before.
         assert!(took_s < 1.0, "{took_s} s");
+        // A record whose length runs past the file's end (200 MB in a file of 10 MB) is said to,
+        // before a buffer of that length is allocated.
+        bytes.truncate(bytes.len() - 20_000_000);
+        bytes.push(mcap::records::op::CHANNEL);
+        bytes.extend(200_000_000u64.to_le_bytes());
+        bytes.resize(bytes.len() + 10_000_000, 0);
+        std::fs::write(&path, &bytes).unwrap();
+        let note = info(&path).unwrap().note.unwrap_or_default();
+        assert!(note.contains("record 2 runs past the file's end"), "{note}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -147,6 +147,8 @@ pub(crate) fn scan(path: &Path, visitor: &mut impl Visitor) -> Result<ScanEnd, R
             .with_record_length_limit(record_length_limit(size)),
     );
     let mut records: u64 = 0;
+    // Bytes of the file read so far.
+    let mut position: u64 = 0;
     while let Some(event) = reader.next_event() {
         match event {
             Err(e) => {
@@ -154,6 +156,18 @@ pub(crate) fn scan(path: &Path, visitor: &mut impl Visitor) -> Result<ScanEnd, R
                 break;
             }
             Ok(LinearReadEvent::ReadRequest(need)) => {
+                // A record longer than what is left of the file cannot be whole: said now,
+                // before a buffer of its length is allocated. (A request of 1 byte is the
+                // reader's probe for the file's end.)
+                let left = size.saturating_sub(position);
+                if need > 1 && need as u64 > left {
+                    end.tail_error = Some(format!(
+                        "record {} runs past the file's end: it needs {need} more bytes, the \
+                         file has {left} left (cut, or its length is damaged)",
+                        records + 1
+                    ));
+                    break;
+                }
                 let read = loop {
                     match file.read(reader.insert(need)) {
                         Ok(n) => break n,
@@ -162,6 +176,7 @@ pub(crate) fn scan(path: &Path, visitor: &mut impl Visitor) -> Result<ScanEnd, R
                     }
                 };
                 reader.notify_read(read);
+                position += read as u64;
             }
             Ok(LinearReadEvent::Record { data, opcode }) => {
                 // MCAP has no opcode 0: zeros (a file system's after a crash, or damage). Read
