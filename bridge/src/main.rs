@@ -438,7 +438,11 @@ fn dispatch(cli: Cli) -> Result<()> {
 /// printing its warnings on stderr. Returns the built scene and the TOML text it was parsed
 /// from (the file's, or the file's keys with the overrides set).
 fn load(path: &Path, overrides: &[SceneOverride], quick: bool) -> Result<(BuiltScene, String)> {
-    let scene = Scene::load_with(path, overrides)?;
+    build(Scene::load_with(path, overrides)?, quick)
+}
+
+/// Builds a loaded scene as [`load`] does.
+fn build(scene: Scene, quick: bool) -> Result<(BuiltScene, String)> {
     let built = scene.build_with(Generation { quick })?;
     for w in &built.warnings {
         eprintln!("warning: {w}");
@@ -525,11 +529,13 @@ fn checkpoint_interval(flags: &RunFlags) -> Result<Duration> {
 }
 
 /// Refuses, before `hpgr run` does any work, output files that cannot be written, that are the
-/// scene (at `scene`), the checkpoint resumed from or each other, or that exist (without
-/// `--force`; a resumed run's `--out` even with it). The checkpoint file may be the one resumed
-/// from: a resumed run goes on writing there.
-fn check_run_outputs(scene: &Path, flags: &RunFlags) -> Result<()> {
-    let mut inputs = vec![NamedFile::new("the scene", scene)];
+/// scene (its file, or a file it reads), the checkpoint resumed from or each other, or that
+/// exist (without `--force`; a resumed run's `--out` even with it). The checkpoint file may be
+/// the one resumed from: a resumed run goes on writing there.
+fn check_run_outputs(scene: &Scene, flags: &RunFlags) -> Result<()> {
+    let named = scene.named_files();
+    let mut inputs = vec![NamedFile::new("the scene", &scene.path)];
+    inputs.extend(named.iter().map(|(key, p)| NamedFile::new(key, p)));
     let mut outputs = Vec::new();
     for (name, path) in [
         ("--out", &flags.out),
@@ -585,7 +591,10 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         bail!("--threads must be at least 1");
     }
     let interval = checkpoint_interval(&flags)?;
-    check_run_outputs(path, &flags)?;
+    // Parsed only, so that the outputs are checked against the files it reads before it is
+    // built (which reads them, and may generate a machine's bed).
+    let parsed = Scene::load_with(path, &flags.overrides)?;
+    check_run_outputs(&parsed, &flags)?;
     let mbd = flags
         .mbd
         .as_deref()
@@ -597,7 +606,7 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         builder = builder.num_threads(n);
     }
     let pool = builder.build().context("building the thread pool")?;
-    let (mut scene, scene_text) = load(path, &flags.overrides, flags.quick)?;
+    let (mut scene, scene_text) = build(parsed, flags.quick)?;
     let (checkpoint, resume) = checkpoints_of(&flags, interval, &scene, &scene_text, mbd)?;
     let mut metadata = RunMetadata::new();
     metadata

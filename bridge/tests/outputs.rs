@@ -96,6 +96,24 @@ fn outputs_that_are_inputs_or_each_other_are_refused_before_the_run() {
         );
     }
 
+    // A file the scene reads is an input too.
+    let bed = dir.join("bed.csv");
+    std::fs::write(&bed, "x_m,y_m,z_m,radius_m\n0,0.5,0,0.001\n").unwrap();
+    let with_bed = dir.join("with-bed.toml");
+    let text = std::fs::read_to_string(&scene).unwrap()
+        + "\n[[particle_files]]\nfile = \"bed.csv\"\nmaterial = \"glass\"\n";
+    std::fs::write(&with_bed, text).unwrap();
+    let before_bed = files_in(&dir);
+    let args = [
+        "--final-particles".as_ref(),
+        bed.as_os_str(),
+        "--force".as_ref(),
+    ];
+    let e = refused(&with_bed, &args, &dir, &before_bed);
+    assert!(e.contains("same file as particle_files[0].file"), "{e}");
+    std::fs::remove_file(&with_bed).unwrap();
+    std::fs::remove_file(&bed).unwrap();
+
     // A checkpoint to resume from, and a recording for `hpgr summary`.
     let checkpoint = dir.join("c.ckpt");
     let recording = dir.join("r.mcap");

@@ -197,6 +197,22 @@ impl Scene {
         })
     }
 
+    /// The files the scene reads (particle files, STL meshes), each with its key
+    /// (`particle_files[0].file`), resolved as [`Scene::resolve`] does.
+    pub fn named_files(&self) -> Vec<(String, PathBuf)> {
+        let particle_files = self
+            .file
+            .particle_files
+            .iter()
+            .enumerate()
+            .map(|(k, f)| (format!("particle_files[{k}].file"), self.resolve(&f.file)));
+        let meshes = self.file.walls.iter().enumerate().filter_map(|(k, w)| {
+            let file = w.mesh.as_ref()?.file.as_deref()?;
+            Some((format!("walls[{k}].mesh.file"), self.resolve(file)))
+        });
+        particle_files.chain(meshes).collect()
+    }
+
     /// A file named by the scene: relative names are relative to the scene file's folder.
     pub fn resolve(&self, file: &str) -> PathBuf {
         let p = Path::new(file);
