@@ -454,6 +454,49 @@ mod tests {
         }
     }
 
+    /// A checkpoint that cannot be written says what the file holds: nothing of this run before
+    /// its first checkpoint, the last one after.
+    #[test]
+    fn a_failed_checkpoint_says_what_the_file_keeps() {
+        let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
+        let dem = crate::scene::Scene::load(Path::new(scene))
+            .unwrap()
+            .build()
+            .unwrap()
+            .dem;
+        let dir = std::env::temp_dir().join(format!("hpgr-ckpt-kept-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |path: PathBuf| {
+            let options = CheckpointOptions {
+                path,
+                interval: DEFAULT_INTERVAL,
+                identity: identity(),
+            };
+            let mut checkpoints = Checkpoints::new(&options, RunStart::of(&dem), 0.0);
+            let impulses = Impulses::new(dem.bodies().len());
+            let state = || RunState::Dem(Box::new(dem.get_state()));
+            let first = checkpoints.write(&dem, &impulses, state());
+            // The next write fails: its temporary file cannot be created.
+            std::fs::create_dir_all(partial_path(&options.path)).unwrap();
+            let second = checkpoints.write(&dem, &impulses, state());
+            (
+                first.map_err(|e| e.to_string()),
+                second.unwrap_err().to_string(),
+            )
+        };
+        let (first, _) = write(dir.join("missing").join("c.ckpt"));
+        let e = first.unwrap_err();
+        assert!(e.contains("no checkpoint was written"), "{e}");
+        let (first, second) = write(dir.join("c.ckpt"));
+        first.unwrap();
+        assert!(
+            second.contains("the file keeps the checkpoint at t = 0.000000 s"),
+            "{second}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     #[test]
     fn a_differing_run_is_named() {
         let a = identity();
