@@ -24,26 +24,30 @@ MATERIALS = {
 
 # case, kind (wall: a sphere onto the plane z = 0; pair: two equal spheres head on along x),
 # sphere material, wall material, radius m, restitution, friction, speed m/s, angle from the
-# normal deg, steps per elastic contact time.
+# normal deg, rolling friction (LIGGGHTS' `rolling_friction cdt` when above zero), steps per
+# elastic contact time.
 CASE_FIELDS = [
     "case", "kind", "sphere", "wall", "radius_m", "restitution", "friction", "speed_m_s",
-    "angle_deg", "steps_per_contact",
+    "angle_deg", "rolling_friction", "steps_per_contact",
 ]
 REGIMES = [
     # Stick then slip, the attractive end of a damped contact (tangential compliance matters).
-    ("al-wall-5deg", "wall", "al", "al", 0.1, 0.5, 0.4, 0.2, 5.0),
+    ("al-wall-5deg", "wall", "al", "al", 0.1, 0.5, 0.4, 0.2, 5.0, 0.0),
     # Gross sliding throughout.
-    ("al-wall-45deg", "wall", "al", "al", 0.1, 0.5, 0.4, 0.2, 45.0),
+    ("al-wall-45deg", "wall", "al", "al", 0.1, 0.5, 0.4, 0.2, 45.0, 0.0),
     # Elastic: no damping, so the sliding steps of the two codes are the same.
-    ("al-wall-20deg-elastic", "wall", "al", "al", 0.1, 1.0, 0.4, 0.2, 20.0),
-    ("al-pair-20deg-elastic", "pair", "al", "al", 0.1, 1.0, 0.4, 0.2, 20.0),
+    ("al-wall-20deg-elastic", "wall", "al", "al", 0.1, 1.0, 0.4, 0.2, 20.0, 0.0),
+    ("al-pair-20deg-elastic", "pair", "al", "al", 0.1, 1.0, 0.4, 0.2, 20.0, 0.0),
     # The machine's ore on steel and ore on ore, low restitution.
-    ("ore-steel-10deg", "wall", "ore", "steel", 0.004, 0.15, 0.49, 2.0, 10.0),
-    ("ore-ore-pair-10deg", "pair", "ore", "ore", 0.004, 0.20, 0.55, 2.0, 10.0),
-    ("al-pair-45deg", "pair", "al", "al", 0.1, 0.5, 0.4, 0.2, 45.0),
+    ("ore-steel-10deg", "wall", "ore", "steel", 0.004, 0.15, 0.49, 2.0, 10.0, 0.0),
+    ("ore-ore-pair-10deg", "pair", "ore", "ore", 0.004, 0.20, 0.55, 2.0, 10.0, 0.0),
+    ("al-pair-45deg", "pair", "al", "al", 0.1, 0.5, 0.4, 0.2, 45.0, 0.0),
+    # LIGGGHTS' cdt rolling friction, elastic (the same definition in both codes).
+    ("al-wall-20deg-elastic-cdt", "wall", "al", "al", 0.1, 1.0, 0.4, 0.2, 20.0, 0.1),
+    ("al-pair-20deg-elastic-cdt", "pair", "al", "al", 0.1, 1.0, 0.4, 0.2, 20.0, 0.1),
     # Gross sliding of the machine's ore on steel at low restitution (vn 0.5, vt 3 m/s).
     ("ore-steel-gross-sliding", "wall", "ore", "steel", 0.004, 0.2, 0.3, 37.0**0.5 / 2.0,
-     80.537677791974),
+     80.537677791974, 0.0),
 ]
 STEPS_PER_CONTACT = [50, 200, 1000]
 RESULT_FIELDS = ["steps", "dt_s", "vx_m_s", "vy_m_s", "vz_m_s", "wx_rad_s", "wy_rad_s", "wz_rad_s"]
@@ -75,7 +79,7 @@ def timing(kind, sphere, wall, radius_m, speed_m_s, angle_deg, steps_per_contact
 
 
 def script(case, dt, steps):
-    name, kind, sphere, wall, r, e, mu, speed, angle, _ = case
+    name, kind, sphere, wall, r, e, mu, speed, angle, mu_r, _ = case
     vn = speed * math.cos(math.radians(angle))
     vt = speed * math.sin(math.radians(angle))
     types = [sphere, wall if kind == "wall" else sphere]
@@ -91,12 +95,18 @@ def script(case, dt, steps):
         f"fix m2 all property/global poissonsRatio peratomtype {pr}",
         f"fix m3 all property/global coefficientRestitution peratomtypepair 2 {e} {e} {e} {e}",
         f"fix m4 all property/global coefficientFriction peratomtypepair 2 {mu} {mu} {mu} {mu}",
-        "pair_style gran model hertz tangential history", "pair_coeff * *",
     ]
+    rolling = ""
+    if mu_r > 0:
+        rolling = " rolling_friction cdt"
+        lines.append("fix m5 all property/global coefficientRollingFriction peratomtypepair 2 "
+                     f"{mu_r} {mu_r} {mu_r} {mu_r}")
+    lines += [f"pair_style gran model hertz tangential history{rolling}", "pair_coeff * *"]
     gap = GAP_FRACTION * r
     if kind == "wall":
         lines += [
-            "fix wall all wall/gran model hertz tangential history primitive type 2 zplane 0.0",
+            f"fix wall all wall/gran model hertz tangential history{rolling} primitive type 2 "
+            "zplane 0.0",
             f"create_atoms 1 single 0 0 {r + gap:.17g} units box",
             f"set atom 1 diameter {2 * r:.17g} density {MATERIALS[sphere][2]:.17g} "
             f"vx {vt:.17g} vy 0 vz {-vn:.17g}",
