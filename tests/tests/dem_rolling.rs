@@ -164,9 +164,16 @@ fn constant_torque_rolling_resistance_slows_rolling() {
 /// (no creeping; free rolling would cover 12 mm in that time).
 #[test]
 fn epsd_rolling_resistance_stops_sphere_below_mu_r() {
+    stops_below_mu_r("EPSD", RollingModel::Epsd { damping_ratio: 0.3 });
+}
+
+/// The sphere of the two "stops below μr" tests: μr = 0.1, μs = 0.5, tan α = 0.05, launched
+/// rolling down the slope at 20 mm/s with the rolling model `rolling`. Asserts the deceleration
+/// (first 20 ms) within 1 % of (5/7) g (sin α − μr cos α), and that over 0.1–0.2 s the sphere
+/// stays below 1 µm/s and moves less than 10 nm.
+fn stops_below_mu_r(label: &str, rolling: RollingModel) {
     with_threads(1, || {
         let (slope, mu_r) = (0.05f64.atan(), 0.1);
-        let rolling = RollingModel::Epsd { damping_ratio: 0.3 };
         let mut dem = incline(slope, 0.5, mu_r, rolling, 0.02);
         let (a, _) = acceleration(&mut dem, 0.002, 0.022);
         let expected = 5.0 / 7.0 * GRAVITY_M_S2 * (slope.sin() - mu_r * slope.cos());
@@ -180,8 +187,8 @@ fn epsd_rolling_resistance_stops_sphere_below_mu_r() {
         }
         let moved = dem.particles().position_m[0].x - x0;
         println!(
-            "EPSD: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); at rest: fastest {fastest:.2e} \
-             m/s, moved {moved:.2e} m in 0.1 s"
+            "{label}: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); at rest: fastest \
+             {fastest:.2e} m/s, moved {moved:.2e} m in 0.1 s"
         );
         assert!(error < 0.01, "a = {a} vs {expected}");
         assert!(fastest < 1e-6, "still moving at {fastest} m/s");
@@ -193,31 +200,10 @@ fn epsd_rolling_resistance_stops_sphere_below_mu_r() {
 /// rolling down the slope at 20 mm/s decelerates at (5/7) g (sin α − μr cos α R'/R) within 1 %
 /// (first 20 ms; R' = R − δ/2 the lever), stops, and stays at rest: over 0.1 s to 0.2 s its speed
 /// stays below 1 µm/s and it moves less than 10 nm. (Applied explicitly, the torque would
-/// reverse the spin of the resting sphere every step, 1.2·10⁻³ rad/s each way: 5 µm/s.)
+/// reverse the spin of the resting sphere every step: μr m g R dt / I = 1.2·10⁻³ rad/s.)
 #[test]
 fn constant_torque_stops_sphere_below_mu_r() {
-    with_threads(1, || {
-        let (slope, mu_r) = (0.05f64.atan(), 0.1);
-        let mut dem = incline(slope, 0.5, mu_r, RollingModel::ConstantTorque, 0.02);
-        let (a, _) = acceleration(&mut dem, 0.002, 0.022);
-        let expected = 5.0 / 7.0 * GRAVITY_M_S2 * (slope.sin() - mu_r * slope.cos());
-        let error = relative_error(a, expected);
-        dem.advance(0.1 - 0.022).unwrap();
-        let x0 = dem.particles().position_m[0].x;
-        let mut fastest = 0.0f64;
-        for _ in 0..100 {
-            dem.advance(0.001).unwrap();
-            fastest = fastest.max(dem.particles().velocity_m_s[0].length());
-        }
-        let moved = dem.particles().position_m[0].x - x0;
-        println!(
-            "constant torque: a = {a:.5} m/s² vs {expected:.5} ({error:.2e}); at rest: fastest \
-             {fastest:.2e} m/s, moved {moved:.2e} m in 0.1 s"
-        );
-        assert!(error < 0.01, "a = {a} vs {expected}");
-        assert!(fastest < 1e-6, "still moving at {fastest} m/s");
-        assert!(moved.abs() < 1e-8, "crept {moved} m");
-    });
+    stops_below_mu_r("constant torque", RollingModel::ConstantTorque);
 }
 
 /// Load of the heavily loaded sphere: the acceleration that presses it on the plane, m/s²
