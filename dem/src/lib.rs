@@ -21,6 +21,8 @@ pub mod region_acceleration;
 pub mod replacement;
 pub mod rng;
 pub mod solver;
+#[cfg(test)]
+mod test_support;
 pub mod timestep;
 pub mod wall;
 

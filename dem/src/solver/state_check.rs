@@ -211,44 +211,11 @@ fn csr(what: &str, offsets: &[u32], len: usize) -> Result<(), String> {
 mod tests {
     use glam::DVec3;
 
-    use crate::wall::Plane;
-    use crate::{
-        BodySpec, BodyState, Dem, DemConfig, Interaction, Material, MaterialTable, NewParticle,
-        Wall, WallShape,
-    };
+    use crate::{Dem, NewParticle};
 
     /// A bed of 8 touching spheres on a floor, stepped so that its lists are built.
     fn stepped() -> Dem {
-        let glass = Material {
-            name: "glass".into(),
-            density_kg_m3: 2500.0,
-            youngs_modulus_pa: 1e7,
-            poisson_ratio: 0.25,
-        };
-        let materials = MaterialTable::new(vec![glass], |_, _| {
-            Some(Interaction {
-                restitution: 0.5,
-                friction: 0.3,
-                rolling_friction: 0.0,
-            })
-        })
-        .unwrap();
-        let floor = Wall {
-            name: "floor".into(),
-            body: 0,
-            material: 0,
-            shape: WallShape::Plane(Plane::new(DVec3::ZERO, DVec3::Z).unwrap()),
-        };
-        let config = DemConfig {
-            dt_s: 2e-5,
-            skin_m: 1e-3,
-            ..DemConfig::default()
-        };
-        let frame = BodySpec {
-            name: "frame".into(),
-            state: BodyState::at_rest(DVec3::ZERO),
-        };
-        let mut dem = Dem::new(config, materials, vec![frame], vec![floor]).unwrap();
+        let mut dem = crate::test_support::glass_on_floor();
         for k in 0..8 {
             dem.add_particle(&NewParticle {
                 radius_m: 0.004,
