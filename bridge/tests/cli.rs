@@ -345,7 +345,7 @@ fn a_long_insertion_stops_on_sigint() {
     let factory = format!(
         "factories = [{{ name = \"flood\", material = \"glass\", diameter_m = 0.001, region = {{ \
          box = {{ min_m = [-3, -1, -1], max_m = [-1, 1, 1] }} }}, mass_kg = {} }}]",
-        particles * 2500.0 * std::f64::consts::PI / 6.0 * 1e-9
+        particles * 2500.0 * hpgr_dem::sphere_volume_m3(1e-3)
     );
     // One step per interval: the run's own stop, between intervals, follows the insertion's.
     let interval = "simulation.progress_interval_steps=1";

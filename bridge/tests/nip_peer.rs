@@ -2,7 +2,6 @@
 //! and accounts for every kilogram; with LIGGGHTS installed, both codes run the same first
 //! 50 ms of the 6 mm nip and their separating forces agree while the bed lands on the rolls.
 
-use std::f64::consts::PI;
 use std::process::Command;
 
 use hpgr_bridge::bench::nip_peer::{
@@ -34,7 +33,7 @@ fn the_hpgr_side_holds_the_gap_and_accounts_for_the_mass() {
     let grains = packing(&g, &prepared.materials, 0.3);
     let initial_kg: f64 = grains
         .iter()
-        .map(|p| prepared.materials.ore_density_kg_m3 * PI / 6.0 * p.diameter_m.powi(3))
+        .map(|p| prepared.materials.ore_density_kg_m3 * hpgr_dem::sphere_volume_m3(p.diameter_m))
         .sum();
     let settings = NipSettings {
         fill_kg: 0.3,

@@ -7,6 +7,7 @@
 //! Gaudin–Schuhmann power law through t10, P(x) = (x/d)^m with m = −log10(t10), the mass
 //! fraction of the progeny finer than x (P(d/10) = t10, P(d) = 1).
 
+use crate::sphere_volume_m3;
 use crate::DemError;
 
 /// The model's parameters (docs/physics.md §4).
@@ -156,11 +157,6 @@ pub struct Progeny {
 pub fn progeny_passing(parent_m: f64, t10: f64, size_m: f64) -> f64 {
     let m = -t10.clamp(1e-12, 1.0 - 1e-12).log10();
     (size_m / parent_m).clamp(0.0, 1.0).powf(m)
-}
-
-/// Volume of a sphere of diameter `d_m`, m³.
-fn sphere_volume_m3(d_m: f64) -> f64 {
-    std::f64::consts::FRAC_PI_6 * d_m * d_m * d_m
 }
 
 /// The progeny of a parent of diameter `parent_m` broken with `t10` (in (0, 1)): the power law

@@ -122,11 +122,10 @@ impl SizeDistribution {
     /// Mean volume of a particle drawn from the distribution, m³ (by number).
     pub fn mean_particle_volume_m3(&self) -> f64 {
         let probs = self.number_probabilities();
-        let sphere_m3 = |d: f64| std::f64::consts::PI / 6.0 * d * d * d;
         self.classes
             .iter()
             .zip(probs)
-            .map(|(c, p)| p * sphere_m3(c.diameter_m))
+            .map(|(c, p)| p * crate::sphere_volume_m3(c.diameter_m))
             .sum()
     }
 
@@ -312,7 +311,7 @@ impl FactorySpec {
         let probs = self.sizes.number_probabilities();
         let mass_of = |class: usize| {
             let d = self.sizes.classes[class].diameter_m;
-            state.density_kg_m3 * std::f64::consts::PI / 6.0 * d * d * d
+            state.density_kg_m3 * crate::sphere_volume_m3(d)
         };
 
         let mut grid = PlacementGrid::new(
@@ -610,7 +609,7 @@ mod tests {
     const DENSITY: f64 = 2500.0;
 
     fn sphere_mass(d: f64) -> f64 {
-        DENSITY * std::f64::consts::PI / 6.0 * d * d * d
+        DENSITY * crate::sphere_volume_m3(d)
     }
 
     fn spec(target: FactoryTarget, sizes: SizeDistribution) -> FactorySpec {

@@ -37,7 +37,7 @@ pub use factory::{
 pub use material::{Interaction, Material, MaterialTable};
 pub use neighbor::Periodic;
 pub use outlet::{OutletSpec, OutletState};
-pub use particles::{NewParticle, ParticleSet};
+pub use particles::{sphere_volume_m3, NewParticle, ParticleSet};
 pub use profile::ForceProfileSpec;
 pub use region::Region;
 pub use region_acceleration::RegionAcceleration;

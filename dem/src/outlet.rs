@@ -170,7 +170,7 @@ mod tests {
         // 2 kg/s over 30 ms: 15 insertions (0, 2, … 28 ms), each owing up to the end of its
         // 2 ms period.
         let owed = 2.0 * 15.0 * 2e-3;
-        let particle = 2500.0 * std::f64::consts::PI / 6.0 * 0.006f64.powi(3);
+        let particle = 2500.0 * crate::sphere_volume_m3(0.006);
         assert!((inserted - owed).abs() <= particle, "{inserted} vs {owed}");
         let end = dem.particles().clone();
         dem.set_state(snapshot).unwrap();

@@ -78,7 +78,7 @@ impl ParticleSet {
 
     /// Appends a particle of density `density_kg_m3` and returns its id.
     pub fn push(&mut self, p: &NewParticle, density_kg_m3: f64) -> u64 {
-        let mass = density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * p.radius_m.powi(3);
+        let mass = density_kg_m3 * sphere_volume_m3(2.0 * p.radius_m);
         let id = self.next_id;
         self.next_id += 1;
         self.id.push(id);
@@ -158,4 +158,10 @@ impl ParticleSet {
     pub fn max_radius_m(&self) -> f64 {
         self.radius_m.iter().copied().fold(0.0, f64::max)
     }
+}
+
+/// Volume of a sphere of diameter `diameter_m` (m), m³: π d³ / 6. The one formula of a
+/// particle's volume (and, times its density, its mass) in the workspace.
+pub fn sphere_volume_m3(diameter_m: f64) -> f64 {
+    std::f64::consts::FRAC_PI_6 * diameter_m * diameter_m * diameter_m
 }

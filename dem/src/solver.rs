@@ -1350,7 +1350,7 @@ impl Dem {
             // `add_particle` counted it at its placed size's mass: its mass is its full size's.
             let placed_j = self.particle_kinetic_j(last);
             let p = &mut self.state.particles;
-            let mass_kg = density * 4.0 / 3.0 * std::f64::consts::PI * f.full_radius_m.powi(3);
+            let mass_kg = density * crate::sphere_volume_m3(2.0 * f.full_radius_m);
             p.mass_kg[last] = mass_kg;
             p.inv_mass_per_kg[last] = 1.0 / mass_kg;
             p.inv_inertia_per_kg_m2[last] = 1.0 / (0.4 * mass_kg * f.full_radius_m.powi(2));

@@ -62,7 +62,7 @@ pub fn effective_modulus_pa(a: &Material, b: &Material) -> f64 {
 
 /// Mass of a solid sphere, kg.
 pub fn sphere_mass_kg(material: &Material, radius_m: f64) -> f64 {
-    material.density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3)
+    material.density_kg_m3 * hpgr_dem::sphere_volume_m3(2.0 * radius_m)
 }
 
 /// Hertz normal force (4/3) E* √R* δ^{3/2}, N.

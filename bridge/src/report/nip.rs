@@ -306,7 +306,7 @@ mod tests {
     #[test]
     fn a_sphere_cut_into_bands_keeps_its_volume() {
         let (zc, r) = (0.0123, 0.004);
-        let whole = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        let whole = hpgr_dem::sphere_volume_m3(2.0 * r);
         let cuts = [-1.0, 0.005, 0.01, 0.013, 0.0161, 1.0];
         let sum: f64 = cuts
             .windows(2)

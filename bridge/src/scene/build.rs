@@ -1073,7 +1073,7 @@ fn factory_spec(
 /// wall (lever R, the largest rolling friction `mu_r`) at the step `dt_s`, s: μr F R dt / I with
 /// I = 0.4 m R², and what that does (docs/contact-law.md, "cdt pumps energy").
 fn cdt_warning(radius_m: f64, density_kg_m3: f64, mu_r: f64, dt_s: f64) -> String {
-    let mass_kg = density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3);
+    let mass_kg = density_kg_m3 * hpgr_dem::sphere_volume_m3(2.0 * radius_m);
     let jump_rad_s = mu_r * 1.0e3 * dt_s / (0.4 * mass_kg * radius_m);
     format!(
         "`cdt` is LIGGGHTS' explicit, unlimited rolling torque, for peer checks only: it reverses \
