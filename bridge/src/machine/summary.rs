@@ -265,10 +265,22 @@ impl MachineSummary {
                     fmt(self.unbreakable_kg * scale, 3)
                 ),
             );
+            // Under the source's rule the DEM's product is the feed's sizes: say where the
+            // product's fineness comes from rather than leave its 0 % to be read as the answer.
+            let pbm = format!("{PBM_COMMAND} (docs/pbm.md)");
+            push(
+                "product passing 45 µm, hybrid PBM (%)",
+                pbm.clone(),
+                pbm,
+            );
         }
         out
     }
 }
+
+/// The command that predicts a run's product fineness with the hybrid PBM (docs/pbm.md), which a
+/// summary under the source's Dmin rule names in place of the DEM's (the feed's) sizes.
+pub const PBM_COMMAND: &str = "`hpgr pbm SUMMARY.json --feed data/pellet-feed.csv`";
 
 /// A number, or NaN for `null`: serde_json writes a NaN as `null`.
 fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
@@ -348,6 +360,11 @@ mod tests {
             row(&s.table_markdown(), name)[1..],
             ["3 / 0.002", "40 / 0.020"]
         );
+        // And where the product's fineness comes from then.
+        let with_records = s.table_markdown();
+        let pbm = row(&with_records, "product passing 45 µm, hybrid PBM (%)");
+        assert!(pbm[1].contains("hpgr pbm") && pbm[2] == pbm[1], "{pbm:?}");
+        assert!(!table.contains("hybrid PBM"), "{table}");
     }
 
     #[test]
