@@ -7,7 +7,7 @@ use std::ffi::{OsStr, OsString};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use common::{NARROW_PILOT_ARGS, PILOT_BREAKAGE};
+use common::{NARROW_PILOT_ARGS, PILOT_BASE};
 use serde_json::Value;
 const TWO_SPHERES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
 
@@ -279,6 +279,24 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
     );
 }
 
+/// `hpgr run` arguments of the two glass spheres of `scenes/two-spheres.toml` meeting head on,
+/// each at `speed_m_s` (m/s), breakable with the median fracture energy's E∞ at
+/// `e_inf_j_per_kg` (J/kg) under the Dmin rule `d_min_rule`, on one thread.
+fn two_spheres_meeting(speed_m_s: f64, e_inf_j_per_kg: f64, d_min_rule: &str) -> Vec<String> {
+    let sets = [
+        "breakage.material=glass".to_string(),
+        format!("breakage.d_min_rule={d_min_rule}"),
+        format!("breakage.e_inf_j_per_kg={e_inf_j_per_kg}"),
+        format!("particles[0].velocity_m_per_s=[{speed_m_s}, 0, 0]"),
+        format!("particles[1].velocity_m_per_s=[-{speed_m_s}, 0, 0]"),
+    ];
+    let mut args = vec!["--threads".to_string(), "1".to_string()];
+    for set in sets {
+        args.extend(["--set".to_string(), set]);
+    }
+    args
+}
+
 /// Two glass spheres meeting at 20 m/s break into fragments (the fines ledger, 4 breakages, 39
 /// particles) within a millisecond; the run is split 8 ms in, with the fragments flying, damaged
 /// and shrunk ones growing back. (At 40 m/s a fragment flies at 60 m/s, a sixth of its radius per
@@ -286,20 +304,8 @@ fn assert_parts_read_as_one_run(dir: &Path, scene: &str, args: &[&str], split_s:
 /// fragments' offsets, the breakage generator and ledger.
 #[test]
 fn a_breaking_pure_dem_run_resumes_bit_for_bit() {
-    let args = [
-        "--threads",
-        "1",
-        "--set",
-        "breakage.material=glass",
-        "--set",
-        "breakage.d_min_rule=fines_ledger",
-        "--set",
-        "breakage.e_inf_j_per_kg=5",
-        "--set",
-        "particles[0].velocity_m_per_s=[10, 0, 0]",
-        "--set",
-        "particles[1].velocity_m_per_s=[-10, 0, 0]",
-    ];
+    let args = two_spheres_meeting(10.0, 5.0, "fines_ledger");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     // The split where an interval of the straight run ends (they are the scene's 200 steps of
     // its dt), as a run's last interval ends at its --until.
     let split_s = |straight: &Value| 600.0 * straight["dt_s"].as_f64().unwrap();
@@ -311,18 +317,8 @@ fn a_breaking_pure_dem_run_resumes_bit_for_bit() {
 /// after the impact, the resumed run carries the flags and the counts on bit for bit.
 #[test]
 fn an_unbreakable_pure_dem_run_resumes_bit_for_bit() {
-    let args = [
-        "--threads",
-        "1",
-        "--set",
-        "breakage.material=glass",
-        "--set",
-        "breakage.e_inf_j_per_kg=20",
-        "--set",
-        "particles[0].velocity_m_per_s=[20, 0, 0]",
-        "--set",
-        "particles[1].velocity_m_per_s=[-20, 0, 0]",
-    ];
+    let args = two_spheres_meeting(20.0, 20.0, "unbreakable");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let split_s = |straight: &Value| {
         let b = &straight["breakage"];
         assert_eq!(b["d_min_rule"], "unbreakable");
@@ -358,7 +354,7 @@ fn a_coupled_machine_run_resumes_bit_for_bit() {
         let h_steps = (straight["coupling"]["mean_interval_s"].as_f64().unwrap() / dt_s).round();
         ((0.02 / dt_s).round() + 300.0 * h_steps) * dt_s
     };
-    assert_resumes_bit_for_bit("pilot", PILOT_BREAKAGE, &args, split_s, 0.1, true, 20);
+    assert_resumes_bit_for_bit("pilot", PILOT_BASE, &args, split_s, 0.1, true, 20);
 }
 
 /// A checkpoint is refused, before anything runs, for another scene (a --set changed), for a
@@ -425,7 +421,7 @@ fn a_run_stopped_by_sigint_resumes_from_its_checkpoint_bit_for_bit() {
     use std::os::unix::process::ExitStatusExt;
     let dir = test_dir("stopped");
     let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
-    let mut scene_args = vec![PILOT_BREAKAGE];
+    let mut scene_args = vec![PILOT_BASE];
     scene_args.extend(NARROW_PILOT_ARGS);
     let stopped_checkpoint = path("stopped.ckpt");
     let mut args = vec!["run"];
@@ -497,7 +493,7 @@ fn a_killed_run_and_its_resumption_read_as_the_run_never_killed() {
     let dir = test_dir("killed");
     let path = |f: &str| dir.join(f).to_str().unwrap().to_string();
     let checkpoint = path("killed.ckpt");
-    let mut args = vec!["run", PILOT_BREAKAGE];
+    let mut args = vec!["run", PILOT_BASE];
     args.extend(NARROW_PILOT_ARGS);
     // A checkpoint every 0.3 s of wall time: several before the kill, about 2 s in.
     args.extend(["--until", "2.0", "--checkpoint", &checkpoint]);
@@ -521,13 +517,13 @@ fn a_killed_run_and_its_resumption_read_as_the_run_never_killed() {
         path("resumed.json"),
     ];
     hpgr_run(
-        PILOT_BREAKAGE,
+        PILOT_BASE,
         &NARROW_PILOT_ARGS,
         &[&until[..], &resumed].concat(),
     );
     let straight = ["--out".to_string(), path("straight.mcap")];
     hpgr_run(
-        PILOT_BREAKAGE,
+        PILOT_BASE,
         &NARROW_PILOT_ARGS,
         &[&until[..], &straight].concat(),
     );

@@ -152,7 +152,7 @@ fn the_generated_pilot_follows_its_settings() {
 /// feed diameters beyond each 24 mm half-length, where 1.25 L would end 6 mm past the roll.
 #[test]
 fn a_short_roll_counts_its_bypass() {
-    let scene = Scene::load(&scenes_dir().join("pilot-base-breakage-ends.toml")).unwrap();
+    let scene = Scene::load(&scenes_dir().join("pilot-base-ends.toml")).unwrap();
     let machine = scene.file.machine.clone().unwrap();
     let (file, layout) = expand(&scene.file, &machine, Generation::default()).unwrap();
     let bypass = outlet_box(&file, OUTLETS_BYPASS[1]);
@@ -259,7 +259,7 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     machine.quick.slice_width_mm = 16.0;
     // About 0.3 kg in the slice: enough to load the rolls, few particles.
     machine.hopper.fill_mass_kg = 0.3 / share;
-    // A roll held for the whole run (pilot-base-breakage-ends) is released when the feed is in
+    // A roll held for the whole run (pilot-base-ends) is released when the feed is in
     // the nip, as by default: this test is of the slice's sanity, not of the scene's study.
     machine.press.release_s = None;
     let zero_gap_m = 1e-3 * machine.rolls.zero_gap_mm;

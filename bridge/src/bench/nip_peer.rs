@@ -216,8 +216,8 @@ pub struct PreparedCase {
     pub materials: NipMaterials,
 }
 
-/// The pilot scene's TOML for `case`: studs removed, the gap and rolling law set, the outlet at
-/// [`OUTLET_DEPTH_MM`].
+/// The pilot scene's TOML for `case`: studs and breakage removed, the gap and rolling law set, the
+/// outlet at [`OUTLET_DEPTH_MM`].
 pub fn case_scene_text(case: NipCase) -> Result<String> {
     let mut table: toml::Table = toml::from_str(PILOT_SCENE).context("parsing the pilot scene")?;
     let section = |t: &toml::Table, key: &str| -> toml::Table {
@@ -238,6 +238,9 @@ pub fn case_scene_text(case: NipCase) -> Result<String> {
     sensors.insert("throughput_depth_mm".into(), OUTLET_DEPTH_MM.into());
     machine.insert("sensors".into(), sensors.into());
     table.insert("machine".into(), machine.into());
+    // A check of the contact law: LIGGGHTS' side has no breakage (under the source's rule it
+    // would only flag pellets, but it would cost the stressing energy's accounting).
+    table.remove("breakage");
     toml::to_string(&table).context("writing the case scene")
 }
 
@@ -443,7 +446,7 @@ pub fn packing(geometry: &NipGeometry, materials: &NipMaterials, fill_kg: f64) -
                         diameter_m: d,
                         position_m: DVec3::new(x, y, z),
                     });
-                    mass += materials.ore_density_kg_m3 * PI / 6.0 * d.powi(3);
+                    mass += materials.ore_density_kg_m3 * hpgr_dem::sphere_volume_m3(d);
                 }
             }
         }
@@ -866,7 +869,7 @@ pub fn run_case(case: NipCase, settings: &NipSettings, dir: &Path) -> Result<Cas
     let grains = packing(&prepared.geometry, &prepared.materials, settings.fill_kg);
     let initial_kg: f64 = grains
         .iter()
-        .map(|p| prepared.materials.ore_density_kg_m3 * PI / 6.0 * p.diameter_m.powi(3))
+        .map(|p| prepared.materials.ore_density_kg_m3 * hpgr_dem::sphere_volume_m3(p.diameter_m))
         .sum();
     let dt_s = prepared.geometry.dt_s;
     let clock = Instant::now();
@@ -1128,7 +1131,7 @@ mod tests {
         let grains = packing(g, &p.materials, 1.0);
         let mass: f64 = grains
             .iter()
-            .map(|q| p.materials.ore_density_kg_m3 * PI / 6.0 * q.diameter_m.powi(3))
+            .map(|q| p.materials.ore_density_kg_m3 * hpgr_dem::sphere_volume_m3(q.diameter_m))
             .sum();
         assert!((1.0..1.1).contains(&mass), "packing of {mass} kg");
         for q in &grains {

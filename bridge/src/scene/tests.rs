@@ -530,7 +530,7 @@ fn an_override_sets_a_key_as_the_file_would() {
     assert_eq!(load_base_with("override-none", &[]).unwrap().text, BASE);
 
     // A machine scene: the study of a force that docs/results/ describes.
-    let path = scenes_dir().join("pilot-test1-breakage.toml");
+    let path = scenes_dir().join("pilot-test1.toml");
     let force = "machine.press.specific_force_n_per_mm2";
     let scene = Scene::load_with(&path, &[format!("{force}=2.7856").parse().unwrap()]).unwrap();
     let text = std::fs::read_to_string(&path).unwrap().replace(

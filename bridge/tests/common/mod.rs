@@ -48,7 +48,7 @@ pub fn missing_python(why: &str) {
 }
 
 /// `hpgr run` arguments after the scene for a quick coupled machine run with breakage: the
-/// pilot's quick slice (`scenes/pilot-base-breakage.toml --quick`) narrowed to 12 mm, its
+/// pilot's quick slice (`scenes/pilot-base.toml --quick`) narrowed to 12 mm, its
 /// floating roll released at 0.02 s onto its stop, on one thread (0.1 s in about 2.5 s).
 pub const NARROW_PILOT_ARGS: [&str; 7] = [
     "--quick",
@@ -60,8 +60,5 @@ pub const NARROW_PILOT_ARGS: [&str; 7] = [
     "machine.press.release_s=0.02",
 ];
 
-/// The pilot base case with breakage.
-pub const PILOT_BREAKAGE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../scenes/pilot-base-breakage.toml"
-);
+/// The pilot base case (its breakage under the source's rule).
+pub const PILOT_BASE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
