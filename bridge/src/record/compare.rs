@@ -128,6 +128,13 @@ impl fmt::Display for Difference {
     }
 }
 
+/// Whether two recorded values are the same: equal as f64 bits (`-0.0` differs from `0.0`, a NaN
+/// equals the same NaN). The one exact comparison of values, of [`first_difference`] and of
+/// `hpgr compare`'s exact band.
+pub(crate) fn same_value(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits()
+}
+
 /// The first difference between `recorded` and `new` (as read by
 /// [`super::read_scalar_channels`]), or `None` if they are identical: same topics, same fields,
 /// same message times, and every value equal bit for bit.
@@ -223,7 +230,7 @@ pub fn first_difference(
                 .field_names
                 .iter()
                 .enumerate()
-                .find(|&(j, _)| row_rec[j].to_bits() != row_new[map[j]].to_bits());
+                .find(|&(j, _)| !same_value(row_rec[j], row_new[map[j]]));
             if let Some((j, field)) = differing {
                 found = Some((
                     t_rec,

@@ -1,5 +1,6 @@
 //! The MCAP recorder: one file per run, written while the co-simulation runs, and the readers
-//! behind `hpgr info` and the regression comparison.
+//! behind `hpgr info` and the regression comparison ([`first_difference`], exact, and
+//! [`regression`], `hpgr compare` with tolerances).
 //!
 //! # The file
 //!
@@ -48,6 +49,7 @@ mod error;
 mod info;
 mod parts;
 mod read;
+pub mod regression;
 mod scalar;
 pub mod scene;
 mod writer;

@@ -10,7 +10,7 @@
 //! makes the summary over a window the user chooses.
 
 mod nip;
-mod plot;
+pub(crate) mod plot;
 mod window;
 
 use std::path::{Path, PathBuf};
