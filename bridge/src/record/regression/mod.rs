@@ -177,18 +177,21 @@ impl Point {
         }
     }
 
-    /// Whether it is further out than `other`: a larger ratio, or as large and a larger
-    /// difference (a NaN the largest).
+    /// Whether it is further out than `other`: a larger ratio, or as large (out of an exact
+    /// band, infinite) and a larger relative difference |run − reference| / |reference|, which
+    /// compares fields of different units (a NaN the largest).
     fn is_worse_than(&self, other: &Point) -> bool {
-        let size = |p: &Point| {
-            let d = p.difference.abs();
-            if d.is_nan() {
+        let relative = |p: &Point| {
+            let r = (p.difference / p.reference).abs();
+            if p.difference == 0.0 {
+                0.0
+            } else if r.is_nan() {
                 f64::INFINITY
             } else {
-                d
+                r
             }
         };
-        self.ratio > other.ratio || (self.ratio == other.ratio && size(self) > size(other))
+        self.ratio > other.ratio || (self.ratio == other.ratio && relative(self) > relative(other))
     }
 }
 
@@ -390,7 +393,7 @@ pub fn compare_channels(
         require_all,
         window,
         from_s: window.from_ns as f64 * 1e-9,
-        to_s: (window.to_ns != u64::MAX).then(|| window.to_ns as f64 * 1e-9),
+        to_s: (window.to_ns != u64::MAX).then_some(window.to_ns as f64 * 1e-9),
         summary,
         channels,
         not_comparable,

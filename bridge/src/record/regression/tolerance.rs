@@ -116,7 +116,9 @@ impl Pattern {
             Some(dot) => (&text[..dot], Some(&text[dot + 1..])),
             None => (text, None),
         };
-        if topic.contains('*') || field.is_some_and(|f| f.is_empty() || f[1..].contains('*')) {
+        if topic.contains('*')
+            || field.is_some_and(|f| f.is_empty() || (f != "*" && f.contains('*')))
+        {
             return Err(format!("`{text}` is not a pattern: {what}"));
         }
         Ok(match field {
