@@ -90,6 +90,10 @@ enum Command {
         /// The recording (MCAP).
         recording: PathBuf,
     },
+    /// Compares a run's recording with a reference recording, channel by channel and field by
+    /// field, within tolerances (default: exact); exits 0 if it passes, 1 if it fails, 2 on an
+    /// error.
+    Compare(CompareArgs),
     /// Writes the plots (SVG) and the summary (Markdown) of a machine run from its recording.
     Report {
         /// The recording (MCAP) of a machine run; for a run resumed from checkpoints, the
@@ -193,6 +197,45 @@ enum Command {
         #[command(subcommand)]
         which: Bench,
     },
+}
+
+/// The arguments of `hpgr compare`.
+#[derive(clap::Args, Debug)]
+struct CompareArgs {
+    /// The run's recording (MCAP).
+    run: PathBuf,
+    /// The reference recording (MCAP).
+    reference: PathBuf,
+    /// A tolerance rule PATTERN=KEY:VALUE,… (repeatable; e.g.
+    /// '/mbd/outputs.gap_ds_m=abs:1e-6,rel:1e-3', '/dem=rel:0.02,block_s:0.05', '*=rel:0').
+    #[arg(long = "tol", value_name = "PATTERN=KEY:VALUE,...")]
+    tol: Vec<String>,
+    /// The tolerance file (TOML; default: REFERENCE.tolerances.toml beside the reference,
+    /// if it is there).
+    #[arg(long, value_name = "FILE.toml")]
+    tolerances: Option<PathBuf>,
+    /// Compare from this simulated time, s (default 0).
+    #[arg(long = "from-s", alias = "from", value_name = "S")]
+    from_s: Option<f64>,
+    /// Compare up to this simulated time, s (default: the end).
+    #[arg(long = "to-s", alias = "to", value_name = "S")]
+    to_s: Option<f64>,
+    /// Compare the fields whose rule sets no mode by their means over blocks of this many
+    /// seconds (for DEM-driven channels), not value by value.
+    #[arg(long = "blocks", value_name = "SECONDS")]
+    blocks_s: Option<f64>,
+    /// A channel or field that only one recording has fails the comparison.
+    #[arg(long)]
+    require_all: bool,
+    /// Write the whole report to this JSON file.
+    #[arg(long, value_name = "FILE.json")]
+    json: Option<PathBuf>,
+    /// Draw each failing field with its reference and band into this folder (SVG).
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
+    /// Replace the --json file if it exists.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -311,13 +354,25 @@ enum Bench {
 fn main() -> ExitCode {
     restore_default_sigpipe();
     let cli = Cli::parse();
-    let code = match dispatch(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            // The whole chain on one line, without a backtrace even when RUST_BACKTRACE is set.
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
+    let code = match cli.command {
+        // 0 pass, 1 fail, 2 error, as `cmp` and `diff` (and clap's usage errors) exit.
+        Command::Compare(args) => match compare_command(args) {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::from(1),
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::from(2)
+            }
+        },
+        command => match dispatch(command) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                // The whole chain on one line, without a backtrace even when RUST_BACKTRACE is
+                // set.
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
     };
     // A run that Ctrl-C or SIGTERM stopped, its files written, now ends by that signal, so that
     // the shell or batch system that sent it sees it (and a script stops).
@@ -336,8 +391,8 @@ fn restore_default_sigpipe() {
     }
 }
 
-fn dispatch(cli: Cli) -> Result<()> {
-    match cli.command {
+fn dispatch(command: Command) -> Result<()> {
+    match command {
         Command::Run {
             scene,
             mbd,
@@ -370,6 +425,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             },
         ),
         Command::Check { scene, overrides } => check_command(&scene, &overrides),
+        Command::Compare(_) => unreachable!("`hpgr compare` has its own exit status"),
         Command::Info { recording } => {
             print!("{}", hpgr_bridge::record::info(&recording)?);
             Ok(())
@@ -752,6 +808,51 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `hpgr compare`: prints the comparison, writes its JSON and plots; `Ok(true)` if it passes.
+fn compare_command(args: CompareArgs) -> Result<bool> {
+    use hpgr_bridge::record::regression::{compare_files, write_plots, CompareRequest};
+    let CompareArgs {
+        run,
+        reference,
+        tol,
+        tolerances,
+        from_s,
+        to_s,
+        blocks_s,
+        require_all,
+        json,
+        plot,
+        force,
+    } = args;
+    let inputs = [
+        NamedFile::new("RUN", &run),
+        NamedFile::new("REFERENCE", &reference),
+    ];
+    let outputs: Vec<NamedFile> = json.iter().map(|p| NamedFile::new("--json", p)).collect();
+    check_outputs(&inputs, &outputs, force)?;
+    let request = CompareRequest {
+        tolerance_file: tolerances,
+        tol,
+        blocks_s,
+        from_s,
+        to_s,
+        require_all,
+    };
+    let comparison = compare_files(&run, &reference, &request)?;
+    println!("{comparison}");
+    if let Some(path) = &json {
+        let text = serde_json::to_string_pretty(&comparison)?;
+        std::fs::write(path, text + "\n")
+            .with_context(|| format!("writing the report to `{}`", path.display()))?;
+    }
+    if let Some(dir) = &plot {
+        for path in write_plots(dir, &comparison)? {
+            println!("plot {}", path.display());
+        }
+    }
+    Ok(comparison.report.passed)
 }
 
 fn exchange_command(round_trips: usize) -> Result<()> {

@@ -381,3 +381,117 @@ fn a_long_insertion_stops_on_sigint() {
     assert!(info.finished, "the recording is finished");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `hpgr compare` (docs/cli.md, "Regression"): the press-bed reference against itself passes
+/// (exit 0) with its tolerance file found beside it; a short re-run with the cylinders' force 1 %
+/// higher fails (exit 1), writing its JSON report and plots, and passes in a band wide enough; a
+/// bad tolerance, a bad tolerance file and a missing recording are errors (exit 2) naming them.
+#[test]
+fn compare_passes_fails_and_errs() {
+    use std::ffi::OsStr;
+    let workspace = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let reference = format!("{workspace}/recordings/press-bed/press-bed.mcap");
+    let scene = format!("{workspace}/recordings/press-bed/scene.toml");
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-compare-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let hpgr = |args: &[&OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_hpgr"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let text = |bytes: &[u8]| String::from_utf8_lossy(bytes).into_owned();
+    let reference = OsStr::new(&reference);
+
+    let same = hpgr(&["compare".as_ref(), reference, reference]);
+    let stdout = text(&same.stdout);
+    assert_eq!(
+        same.status.code(),
+        Some(0),
+        "{stdout}{}",
+        text(&same.stderr)
+    );
+    assert!(
+        stdout.contains("press-bed.tolerances.toml (found beside the reference)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("PASS /mbd/outputs: "), "{stdout}");
+    assert!(stdout.contains("\nPASS: 9 channels compared, "), "{stdout}");
+
+    let perturbed = dir.join("perturbed.mcap");
+    let started = std::time::Instant::now();
+    let run = hpgr(&[
+        "run".as_ref(),
+        scene.as_ref(),
+        "--until".as_ref(),
+        "0.01".as_ref(),
+        "--threads".as_ref(),
+        "1".as_ref(),
+        "--set".as_ref(),
+        "hydraulics.constant.force_n=404".as_ref(),
+        "--out".as_ref(),
+        perturbed.as_os_str(),
+    ]);
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    eprintln!(
+        "the perturbed re-run took {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    let (json, plots) = (dir.join("report.json"), dir.join("plots"));
+    let window: [&OsStr; 2] = ["--to-s".as_ref(), "0.009".as_ref()];
+    let compare = |extra: &[&OsStr]| {
+        let mut args: Vec<&OsStr> = vec!["compare".as_ref(), perturbed.as_os_str(), reference];
+        args.extend(window);
+        args.extend(extra);
+        hpgr(&args)
+    };
+    let failed = compare(&[
+        "--json".as_ref(),
+        json.as_os_str(),
+        "--plot".as_ref(),
+        plots.as_os_str(),
+    ]);
+    let stdout = text(&failed.stdout);
+    println!("{stdout}");
+    assert_eq!(
+        failed.status.code(),
+        Some(1),
+        "{stdout}{}",
+        text(&failed.stderr)
+    );
+    assert!(stdout.contains("FAIL /mbd/outputs: "), "{stdout}");
+    assert!(stdout.contains("\nFAIL: 9 channels compared, "), "{stdout}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["passed"], false);
+    assert!(report["summary"]["fields_failed"].as_u64().unwrap() > 0);
+    assert!(plots.join("mbd_outputs.gap_ds_m.svg").is_file());
+    let wide = compare(&["--tol".as_ref(), "*=abs:1e12".as_ref()]);
+    assert_eq!(wide.status.code(), Some(0), "{}", text(&wide.stdout));
+
+    let bad_tol = compare(&["--tol".as_ref(), "/mbd/outputs.gap_ds_m=abs:-1".as_ref()]);
+    let stderr = text(&bad_tol.stderr);
+    assert_eq!(bad_tol.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--tol `/mbd/outputs.gap_ds_m=abs:-1`: abs = -1: abs must be"),
+        "{stderr}"
+    );
+    let bad_file = dir.join("bad.tolerances.toml");
+    std::fs::write(&bad_file, "[tolerances]\n\"*\" = { absolute = 1 }\n").unwrap();
+    let refused = compare(&["--tolerances".as_ref(), bad_file.as_os_str()]);
+    let stderr = text(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("bad.tolerances.toml") && stderr.contains("absolute = 1: unknown key"),
+        "{stderr}"
+    );
+    let missing = hpgr(&[
+        "compare".as_ref(),
+        dir.join("none.mcap").as_os_str(),
+        reference,
+    ]);
+    let stderr = text(&missing.stderr);
+    assert_eq!(missing.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("none.mcap"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
