@@ -1,12 +1,13 @@
-//! Recordings of coupled runs: the first recorded trace (recordings/press-bed) is reproduced
-//! exactly, the process MBD unit records the same values as the in-process one, a failing run
-//! leaves a readable file with the error in `/log`, and the reference Python readers accept a run's
-//! recording.
+//! Recordings of coupled runs: the recorded traces (recordings/press-bed, with rapier and with
+//! the analytic model) are reproduced exactly, the process MBD unit records the same values as
+//! the in-process one, a failing run leaves a readable file with the error in `/log`, and the
+//! reference Python readers accept a run's recording.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 
+use hpgr_bridge::record::regression::{compare_files, CompareRequest};
 use hpgr_bridge::record::{first_difference, info, read_scalar_channels};
 use hpgr_bridge::run::{run, RunOptions};
 use hpgr_bridge::scene::{MbdChoice, Scene};
@@ -60,6 +61,31 @@ fn the_recorded_trace_is_reproduced_exactly() {
     if let Some(difference) = first_difference(&recorded, &new) {
         panic!("the re-run differs from recordings/press-bed/press-bed.mcap: {difference}");
     }
+}
+
+/// The analytic model's reference (recordings/press-bed/press-bed-analytic.mcap) is reproduced
+/// by re-running its scene with `--mbd analytic`, checked as `hpgr compare` checks it: within
+/// the tolerance file beside it (exact), every channel compared, nothing left out.
+#[test]
+fn the_analytic_trace_is_reproduced_within_its_tolerances() {
+    let scene = press_bed_scene();
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let out = out_path("press-bed-analytic.mcap");
+    let analytic = Some(MbdChoice::InProcess(ModelKind::Analytic));
+    assert_eq!(record(&scene, &text, None, analytic, &out), None);
+    let reference = workspace().join("recordings/press-bed/press-bed-analytic.mcap");
+    let request = CompareRequest {
+        require_all: true,
+        ..CompareRequest::default()
+    };
+    let comparison = compare_files(&out, &reference, &request).unwrap();
+    assert!(comparison.tolerance_file_beside_reference);
+    assert!(
+        comparison.report.passed,
+        "the re-run differs from {}:\n{comparison}",
+        reference.display()
+    );
+    assert_eq!(comparison.report.summary.channels_compared, 9);
 }
 
 /// The `process` unit (rapier served by `hpgr-mbd`) records exactly what the in-process rapier
