@@ -157,7 +157,7 @@ impl Point {
     fn new(time_ns: u64, reference: f64, run: f64, band: Band) -> Point {
         Point {
             time_ns,
-            time_s: time_ns as f64 * 1e-9,
+            time_s: time_ns as f64 / 1e9,
             reference,
             run,
             difference: run - reference,
@@ -392,8 +392,8 @@ pub fn compare_channels(
         passed: summary.fields_failed == 0 && !(require_all && summary.not_comparable > 0),
         require_all,
         window,
-        from_s: window.from_ns as f64 * 1e-9,
-        to_s: (window.to_ns != u64::MAX).then_some(window.to_ns as f64 * 1e-9),
+        from_s: window.from_ns as f64 / 1e9,
+        to_s: (window.to_ns != u64::MAX).then_some(window.to_ns as f64 / 1e9),
         summary,
         channels,
         not_comparable,
