@@ -42,7 +42,7 @@ pub use profile::ForceProfileSpec;
 pub use region::Region;
 pub use region_acceleration::RegionAcceleration;
 pub use replacement::{BreakageSpec, BreakageState, DMinRule, FinesRecord, UnbreakableRecord};
-pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, Wall};
+pub use solver::{BodySpec, Dem, DemConfig, DemState, StepReport, StiffestParticle, Wall};
 pub use wall::WallShape;
 
 /// Errors of the DEM solver.
@@ -69,8 +69,8 @@ pub enum DemError {
     #[error(
         "the bed has blown up at step {step} (t = {time_s:.6e} s): particle id {particle_id} moves \
          at {speed_m_s:.3e} m/s, {travel_m:.3e} m per step of {dt_s:.3e} s, {:.2} of its radius \
-         {radius_m:.3e} m (a contact is resolved only below {}); shorten the time step \
-         (`simulation.dt_fraction`) or, in a coupled run, the coupling interval",
+         {radius_m:.3e} m (a contact is resolved only below {}); {stiffest}; shorten the time \
+         step (`simulation.dt_fraction`) or, in a coupled run, the coupling interval",
         travel_m / radius_m,
         solver::MAX_TRAVEL_PER_STEP_OF_RADIUS
     )]
@@ -89,5 +89,7 @@ pub enum DemError {
         radius_m: f64,
         /// The time step, s.
         dt_s: f64,
+        /// The bed's stiffest particle at that moment ([`solver::StiffestParticle`]).
+        stiffest: solver::StiffestParticle,
     },
 }

@@ -37,6 +37,9 @@ use crate::wall::WallShape;
 use crate::DemError;
 
 mod state_check;
+mod stiffness;
+
+pub use stiffness::StiffestParticle;
 
 /// A wall: a shape attached to a body, of a material.
 #[derive(Clone, Debug)]
@@ -941,6 +944,7 @@ impl Dem {
             travel_m: speed_m_s * dt_s,
             radius_m: p.radius_m[i],
             dt_s,
+            stiffest: self.stiffest_particle(),
         })
     }
 

@@ -1,0 +1,149 @@
+//! The stiffness of a bed's deepest contacts against the time step: the diagnosis a blow-up
+//! carries ([`crate::DemError::Runaway`]).
+
+use super::Dem;
+
+/// (1/m + R²/I) m for a solid sphere, I = 0.4 m R²: a tangential spring at the contact point moves
+/// the particle's spin as well as its centre, so its mode is √3.5 times stiffer than a normal one.
+const ROTATIONAL_MODE_FACTOR: f64 = 3.5;
+
+/// The bed's stiffest particle ([`Dem::stiffest_particle`]), for the diagnosis of a blow-up.
+///
+/// The tangential springs of a particle's pair contacts (Mindlin, k_t = 8 G* √(R* δ)) drive its
+/// spin and its centre together; summed over its contacts with each partner's share
+/// (Gershgorin's bound), their mode has ω² = Σ 3.5 k_t (1/m_i + 1/m_j). An explicit (velocity
+/// Verlet) step is stable only while ω dt < 2. Contacts overlapping by a large part of their
+/// effective radius, as in a bed of unbreakable pellets crushed between the rolls, raise k_t
+/// with √δ beyond what the Rayleigh time allows for: the spin runs away first (wall contacts are
+/// left out, so the bound is of the bed alone).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StiffestParticle {
+    /// Its stable id (`None` when no pair touches).
+    pub particle_id: Option<u64>,
+    /// The stability number ω dt of its tangential–rotational mode (stable below 2).
+    pub omega_dt: f64,
+    /// The deepest overlap among its contacts, as a fraction of that contact's R*.
+    pub deepest_overlap_of_effective_radius: f64,
+    /// The longest step that keeps ω dt below 2, s.
+    pub stable_dt_s: f64,
+    /// The Rayleigh time of the scene's smallest particle, s (the unit of `dt_fraction`).
+    pub rayleigh_time_s: f64,
+}
+
+impl std::fmt::Display for StiffestParticle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let Some(id) = self.particle_id else {
+            return write!(f, "no two particles touch");
+        };
+        // Advice with a margin of 2: at the limit itself (ω dt near 2) the state a blow-up has
+        // already stirred reads lower than the one that started it; the machine slices measured
+        // sound ran at 0.9–1.8 (docs/reliability.md).
+        write!(
+            f,
+            "the bed's stiffest particle, id {id}, has contacts overlapping by up to {:.2} of \
+             their effective radius, which put its tangential–rotational mode at ω dt = {:.2} \
+             (an explicit step is stable only below 2); a step of at most {:.3e} s \
+             (dt_fraction ≤ {:.3}) brings it to 1",
+            self.deepest_overlap_of_effective_radius,
+            self.omega_dt,
+            0.5 * self.stable_dt_s,
+            0.5 * self.stable_dt_s / self.rayleigh_time_s
+        )
+    }
+}
+
+impl Dem {
+    /// The particle whose pair contacts put its tangential–rotational mode highest, with the
+    /// stability number ω dt of that mode (see [`StiffestParticle`]). One pass over the pair
+    /// list: for the diagnosis of a blow-up, not for every step.
+    pub fn stiffest_particle(&self) -> StiffestParticle {
+        let p = &self.state.particles;
+        let pairs = &self.state.pairs;
+        if pairs.offsets.len() != p.len() + 1 {
+            return StiffestParticle::default(); // no list built for these particles yet
+        }
+        // Σ over a particle's contacts of 3.5 k_t (1/m_i + 1/m_j), 1/s², and its deepest δ/R*.
+        let mut omega_sq = vec![0.0; p.len()];
+        let mut deepest = vec![0.0_f64; p.len()];
+        for i in 0..p.len() {
+            for k in pairs.offsets[i] as usize..pairs.offsets[i + 1] as usize {
+                let j = pairs.partner[k] as usize;
+                let mut d = p.position_m[i] - p.position_m[j];
+                if let Some(pb) = self.config.periodic {
+                    d = pb.minimum_image(d);
+                }
+                let (ri, rj) = (p.radius_m[i], p.radius_m[j]);
+                let offset_m = pairs.overlap_offset_m.get(k).copied().unwrap_or(0.0);
+                let overlap_m = ri + rj - d.length() - offset_m;
+                if overlap_m <= 0.0 {
+                    continue;
+                }
+                let r_eff_m = ri * rj / (ri + rj);
+                let law = self.materials.law(p.material[i], p.material[j]);
+                let k_t = 8.0 * law.g_star_pa * (r_eff_m * overlap_m).sqrt();
+                let mode =
+                    ROTATIONAL_MODE_FACTOR * k_t * (p.inv_mass_per_kg[i] + p.inv_mass_per_kg[j]);
+                for q in [i, j] {
+                    omega_sq[q] += mode;
+                    deepest[q] = deepest[q].max(overlap_m / r_eff_m);
+                }
+            }
+        }
+        let dt_s = self.state.dt_s;
+        let worst = (0..p.len()).max_by(|&a, &b| omega_sq[a].total_cmp(&omega_sq[b]));
+        let Some(i) = worst.filter(|&i| omega_sq[i] > 0.0) else {
+            return StiffestParticle::default();
+        };
+        let omega_rad_s = omega_sq[i].sqrt();
+        StiffestParticle {
+            particle_id: Some(p.id[i]),
+            omega_dt: omega_rad_s * dt_s,
+            deepest_overlap_of_effective_radius: deepest[i],
+            stable_dt_s: 2.0 / omega_rad_s,
+            rayleigh_time_s: self.rayleigh_time_s(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::DVec3;
+
+    use crate::NewParticle;
+
+    /// Two glass spheres of 4 mm overlapping by 0.4 mm, off the floor: their mode is the closed
+    /// form ω² = 3.5 · 8 G* √(R* δ) · 2/m, the same for both.
+    #[test]
+    fn two_overlapping_spheres_give_the_closed_form_mode() {
+        let mut dem = crate::test_support::glass_on_floor();
+        let (r_m, overlap_m) = (0.004, 0.0004);
+        for x_m in [0.0, 2.0 * r_m - overlap_m] {
+            dem.add_particle(&NewParticle {
+                radius_m: r_m,
+                material: 0,
+                position_m: DVec3::new(x_m, 0.0, 0.1),
+                velocity_m_s: DVec3::ZERO,
+                spin_rad_s: DVec3::ZERO,
+            })
+            .unwrap();
+        }
+        assert_eq!(dem.stiffest_particle().particle_id, None, "no list yet");
+        dem.advance(dem.config().dt_s).unwrap();
+        let s = dem.stiffest_particle();
+        let m_kg = dem.particles().mass_kg[0];
+        let g_star_pa = dem.materials().law(0, 0).g_star_pa;
+        // The step pushed them apart a little (0.4 %): the mode is that of the overlap now.
+        let p = dem.particles();
+        let now_m = 2.0 * r_m - (p.position_m[1] - p.position_m[0]).length();
+        assert!((now_m - overlap_m).abs() < 0.01 * overlap_m, "{now_m}");
+        let omega_rad_s = (3.5 * 8.0 * g_star_pa * (0.5 * r_m * now_m).sqrt() * 2.0 / m_kg).sqrt();
+        let dt_s = dem.config().dt_s;
+        assert!(
+            (s.omega_dt - omega_rad_s * dt_s).abs() < 1e-12 * omega_rad_s * dt_s,
+            "{s:?}"
+        );
+        assert!((s.deepest_overlap_of_effective_radius - now_m / (0.5 * r_m)).abs() < 1e-12);
+        assert!((s.stable_dt_s * omega_rad_s - 2.0).abs() < 1e-12);
+        assert!(s.to_string().contains("ω dt = "), "{s}");
+    }
+}
