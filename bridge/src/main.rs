@@ -84,6 +84,9 @@ enum Command {
         /// Set a scene key, as `hpgr run --set` does (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<SceneOverride>,
+        /// Check the machine's quick slice (`[machine.quick]`), as `hpgr run --quick` runs it.
+        #[arg(long)]
+        quick: bool,
     },
     /// Lists a recording's channels, message counts, time range and run metadata.
     Info {
@@ -424,7 +427,11 @@ fn dispatch(command: Command) -> Result<()> {
                 force,
             },
         ),
-        Command::Check { scene, overrides } => check_command(&scene, &overrides),
+        Command::Check {
+            scene,
+            overrides,
+            quick,
+        } => check_command(&scene, &overrides, quick),
         Command::Compare(_) => unreachable!("`hpgr compare` has its own exit status"),
         Command::Info { recording } => {
             print!("{}", hpgr_bridge::record::info(&recording)?);
@@ -713,6 +720,12 @@ fn run_command(path: &Path, flags: RunFlags) -> Result<()> {
     }
     let pool = builder.build().context("building the thread pool")?;
     let (mut scene, scene_text) = build(parsed, flags.quick)?;
+    if mbd.is_some() && scene.coupling.is_none() {
+        eprintln!(
+            "note: --mbd is ignored: {} has no [floating_roll], so no MBD unit runs",
+            path.display()
+        );
+    }
     let (checkpoint, resume) = checkpoints_of(&flags, interval, &scene, &scene_text, mbd)?;
     let mut metadata = RunMetadata::new();
     metadata
@@ -866,8 +879,8 @@ fn exchange_command(round_trips: usize) -> Result<()> {
     Ok(())
 }
 
-fn check_command(path: &Path, overrides: &[SceneOverride]) -> Result<()> {
-    let (scene, _) = load(path, overrides, false)?;
+fn check_command(path: &Path, overrides: &[SceneOverride], quick: bool) -> Result<()> {
+    let (scene, _) = load(path, overrides, quick)?;
     let dem = &scene.dem;
     let mut kinds: Vec<(&str, usize)> = Vec::new();
     for w in dem.walls() {

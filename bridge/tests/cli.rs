@@ -495,3 +495,57 @@ fn compare_passes_fails_and_errs() {
     assert!(stderr.contains("none.mcap"), "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `hpgr check --quick` checks the slice `hpgr run --quick` runs (its fill scaled by the slice's
+/// share of the roll length), and `--mbd` on a scene without a floating roll says it is ignored.
+#[test]
+fn check_takes_the_quick_slice_and_an_idle_mbd_choice_is_noted() {
+    let hpgr = env!("CARGO_BIN_EXE_hpgr");
+    let pilot = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/pilot-base.toml");
+    let expected = |quick: bool| {
+        let mut args = vec!["check", pilot];
+        if quick {
+            args.push("--quick");
+        }
+        let out = Command::new(hpgr).args(&args).output().unwrap();
+        assert!(out.status.success(), "{out:?}");
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let line = text
+            .lines()
+            .find(|l| l.contains("the factories are expected to insert"))
+            .unwrap_or_else(|| panic!("{text}"))
+            .to_string();
+        let after = line.split("expected to insert = ").nth(1).unwrap();
+        after
+            .split(';')
+            .next()
+            .unwrap()
+            .trim()
+            .parse::<f64>()
+            .unwrap()
+    };
+    let (full, slice) = (expected(false), expected(true));
+    // The slice holds about 24/320 of the machine's feed (its hopper scaled alike).
+    assert!(slice > 0.0 && slice < 0.15 * full, "{slice} of {full}");
+
+    let two_spheres = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/two-spheres.toml");
+    let dir = std::env::temp_dir().join(format!("hpgr-cli-idle-mbd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = Command::new(hpgr)
+        .args([
+            "run",
+            two_spheres,
+            "--mbd",
+            "analytic",
+            "--until",
+            "0.001",
+            "--out",
+        ])
+        .arg(dir.join("r.mcap"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("--mbd is ignored"), "{stderr}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -213,6 +213,17 @@ fn bad_machine_settings_name_their_key() {
             "autogenous_area_fraction = 0.1",
             "machine.rolls.studs.autogenous_area_fraction",
         ),
+        // These used to name what they broke: a generated wall, the gravity.
+        (
+            "fill_mass_kg = 50.0",
+            "fill_mass_kg = 1e12",
+            "machine.hopper.fill_mass_kg",
+        ),
+        (
+            "[machine.rolls]",
+            "[machine]\ntilt_deg = nan\n\n[machine.rolls]",
+            "machine.tilt_deg",
+        ),
     ];
     for (from, to, key) in cases {
         let scene = Scene::parse(&text.replacen(from, to, 1), &path).unwrap();

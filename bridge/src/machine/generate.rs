@@ -620,7 +620,21 @@ pub fn expand(
     let chute_volume = (fill_kg / bulk - nip_area * y_extent).max(0.0);
     // Head room above the fill for the insertions.
     let headroom_m = 0.1;
-    let z_top = z_bottom + chute_volume / (width_m * y_extent) + headroom_m;
+    let column_m = chute_volume / (width_m * y_extent);
+    // A column taller than this many roll diameters is a mistyped fill, not a hopper (its
+    // walls would fail later under a generated wall's name).
+    const MAX_COLUMN_OF_DIAMETER: f64 = 20.0;
+    if column_m > MAX_COLUMN_OF_DIAMETER * 2.0 * radius_m {
+        return err(
+            "hopper.fill_mass_kg",
+            format!(
+                "{} kg would stand {column_m:.3e} m high in the chute, more than \
+                 {MAX_COLUMN_OF_DIAMETER} roll diameters",
+                h.fill_mass_kg
+            ),
+        );
+    }
+    let z_top = z_bottom + column_m + headroom_m;
     let chute_wall = |name: &str, x: f64| WallEntry {
         polygon: Some(PolygonEntry {
             vertices_m: vec![
@@ -962,6 +976,12 @@ pub fn expand(
     });
 
     // Gravity, the periodic slice, the duration.
+    if m.tilt_deg.is_nan() || m.tilt_deg.abs() > 90.0 {
+        return err(
+            "tilt_deg",
+            format!("must be between −90 and 90 degrees, got {}", m.tilt_deg),
+        );
+    }
     if m.tilt_deg != 0.0 {
         let t = m.tilt_deg.to_radians();
         let g = 9.81;

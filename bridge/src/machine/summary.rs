@@ -268,11 +268,7 @@ impl MachineSummary {
             // Under the source's rule the DEM's product is the feed's sizes: say where the
             // product's fineness comes from rather than leave its 0 % to be read as the answer.
             let pbm = format!("{PBM_COMMAND} (docs/pbm.md)");
-            push(
-                "product passing 45 µm, hybrid PBM (%)",
-                pbm.clone(),
-                pbm,
-            );
+            push("product passing 45 µm, hybrid PBM (%)", pbm.clone(), pbm);
         }
         out
     }

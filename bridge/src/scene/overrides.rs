@@ -39,6 +39,12 @@ impl FromStr for SceneOverride {
         let value = value.trim();
         let value = match value.parse::<Value>() {
             Ok(v) => v,
+            // TOML refuses a number beyond f64's range; without this it would pass as a word.
+            Err(_) if value.parse::<f64>().is_ok_and(|x| x.is_infinite()) => {
+                return Err(format!(
+                    "{key}: `{value}` is beyond the range of a number (about ±1.8e308)"
+                ))
+            }
             Err(_) if is_bare_word(value) => Value::String(value.to_string()),
             Err(e) => {
                 return Err(format!(

@@ -595,6 +595,14 @@ fn a_bad_override_errors_naming_its_key_and_the_file() {
         ("a[x].b=1", "is not a key path"),
         ("a.b=[1,", "is not a TOML value"),
         ("a.b=1\nc = 2", "is not a TOML value"),
+        (
+            "simulation.duration_s=1e400",
+            "beyond the range of a number",
+        ),
+        (
+            "simulation.duration_s=-1e400",
+            "beyond the range of a number",
+        ),
     ] {
         let e = bad.parse::<SceneOverride>().unwrap_err();
         assert!(e.contains(why), "{bad}: {e}");
