@@ -355,33 +355,39 @@ fn check_short_slice(path: &Path, mut scene: Scene) {
     );
 }
 
-/// Every figure of `a` is `b`'s to 1e-6 relative, the window's note and steadiness aside. The
-/// block times are recorded to the nanosecond and the blocks last about 10 ms, so each block's
-/// weight is known to 1e-7; a mean of blocks of either sign (the power of a short run's first
-/// blocks: −1015.0989 W from the recording, −1015.0991 W in the run, industrial-overburden) can
-/// cancel that up by a few times.
+/// Every figure of `a` is `b`'s to 1e-6 relative, the window's note and steadiness aside; a
+/// profile's bins to 1e-6 of the profile's largest bin. The block times are recorded to the
+/// nanosecond and the blocks last about 10 ms, so each block's weight is known to 1e-7; a mean
+/// of blocks of either sign (the power of a short run's first blocks: −1015.0989 W from the
+/// recording, −1015.0991 W in the run, industrial-overburden), or a nearly empty bin beside full
+/// ones (0.0919290 N against 0.0919289 N, pilot-wear-trapezoidal-2.5-sf4), can cancel that up by
+/// a few times.
 fn assert_same_figures(a: &MachineSummary, b: &MachineSummary, name: &str) {
-    fn compare(a: &serde_json::Value, b: &serde_json::Value, at: &str, name: &str) {
+    fn magnitude(v: &serde_json::Value) -> f64 {
+        v.as_f64().map_or(0.0, f64::abs)
+    }
+    fn compare(a: &serde_json::Value, b: &serde_json::Value, scale: f64, at: &str, name: &str) {
         use serde_json::Value;
         match (a, b) {
             (Value::Object(x), Value::Object(y)) => {
                 assert_eq!(x.len(), y.len(), "{name}: {at}");
                 for (key, value) in x {
                     if key != "steady_note" && key != "steady_detected" {
-                        compare(value, &y[key], &format!("{at}.{key}"), name);
+                        compare(value, &y[key], 0.0, &format!("{at}.{key}"), name);
                     }
                 }
             }
             (Value::Array(x), Value::Array(y)) => {
                 assert_eq!(x.len(), y.len(), "{name}: {at}");
+                let largest = x.iter().chain(y).map(magnitude).fold(0.0, f64::max);
                 for (i, (u, v)) in x.iter().zip(y).enumerate() {
-                    compare(u, v, &format!("{at}[{i}]"), name);
+                    compare(u, v, largest, &format!("{at}[{i}]"), name);
                 }
             }
             (Value::Number(x), Value::Number(y)) => {
                 let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
                 assert!(
-                    (x - y).abs() <= 1e-6 * x.abs().max(y.abs()) + 1e-15,
+                    (x - y).abs() <= 1e-6 * x.abs().max(y.abs()).max(scale) + 1e-15,
                     "{name}: {at}: {x} from the recording, {y} in the run"
                 );
             }
@@ -392,7 +398,7 @@ fn assert_same_figures(a: &MachineSummary, b: &MachineSummary, name: &str) {
         serde_json::to_value(a).unwrap(),
         serde_json::to_value(b).unwrap(),
     );
-    compare(&a, &b, "machine", name);
+    compare(&a, &b, 0.0, "machine", name);
 }
 
 #[test]

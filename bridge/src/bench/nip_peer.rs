@@ -29,6 +29,9 @@ const PILOT_SCENE_PATH: &str = "scenes/pilot-base.toml";
 /// The LIGGGHTS input with `{{NAME}}` placeholders.
 const LIGGGHTS_TEMPLATE: &str = include_str!("../../../bench/nip-peer/nip.in");
 
+/// The time step of the bench, as a fraction of the Rayleigh time of the feed's smallest class.
+const NIP_DT_FRACTION: f64 = 0.2;
+
 /// Depth of the outlet below the gap plane, mm: deep enough that the product there has left the
 /// rolls, shallow enough that few particles are carried below the nip.
 pub const OUTLET_DEPTH_MM: f64 = 100.0;
@@ -228,6 +231,9 @@ pub fn case_scene_text(case: NipCase) -> Result<String> {
     };
     let mut sim = section(&table, "simulation");
     sim.insert("rolling".into(), case.rolling.scene_value().into());
+    // The step of the documented peer runs (bench/nip-peer/README.md), which both codes take:
+    // the scene's own is half that since its crushed nips (this bench's are not).
+    sim.insert("dt_fraction".into(), NIP_DT_FRACTION.into());
     table.insert("simulation".into(), sim.into());
     let mut machine = section(&table, "machine");
     let mut rolls = section(&machine, "rolls");
