@@ -448,8 +448,23 @@ impl Dem {
     /// [`crate::neighbor::PairList::overlap_offset_m`]).
     pub fn pair_elastic_energy_j(&self) -> f64 {
         let p = &self.state.particles;
-        let pairs = &self.state.pairs;
         let mut energy_j = 0.0;
+        self.for_each_listed_pair(|i, j, r_eff_m, overlap_m| {
+            energy_j += replacement::hertz_energy_j(
+                self.materials.law(p.material[i], p.material[j]).e_star_pa,
+                r_eff_m,
+                overlap_m,
+            );
+        });
+        energy_j
+    }
+
+    /// Calls `visit(i, j, R*, overlap)` for every pair of the neighbour list (R* and the
+    /// overlap in m, the overlap beyond the pair's offset, ≤ 0 when apart), with the periodic
+    /// minimum image.
+    fn for_each_listed_pair(&self, mut visit: impl FnMut(usize, usize, f64, f64)) {
+        let p = &self.state.particles;
+        let pairs = &self.state.pairs;
         for i in 0..p.len() {
             for k in pairs.offsets[i] as usize..pairs.offsets[i + 1] as usize {
                 let j = pairs.partner[k] as usize;
@@ -459,14 +474,9 @@ impl Dem {
                 }
                 let (ri, rj) = (p.radius_m[i], p.radius_m[j]);
                 let offset_m = pairs.overlap_offset_m.get(k).copied().unwrap_or(0.0);
-                energy_j += replacement::hertz_energy_j(
-                    self.materials.law(p.material[i], p.material[j]).e_star_pa,
-                    ri * rj / (ri + rj),
-                    ri + rj - d.length() - offset_m,
-                );
+                visit(i, j, ri * rj / (ri + rj), ri + rj - d.length() - offset_m);
             }
         }
-        energy_j
     }
 
     /// Adds a particle; returns its stable id.

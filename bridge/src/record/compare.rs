@@ -283,10 +283,11 @@ pub fn first_difference(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn series(fields: &[&str], rows: &[(u64, Vec<f64>)]) -> ScalarSeries {
+    /// A scalar channel of `fields` with `rows` of (time in ns, values), for tests.
+    pub(crate) fn series(fields: &[&str], rows: &[(u64, Vec<f64>)]) -> ScalarSeries {
         ScalarSeries {
             message_type: "hpgr.T".into(),
             field_names: fields.iter().map(|f| f.to_string()).collect(),

@@ -65,30 +65,18 @@ impl Dem {
         // Σ over a particle's contacts of 3.5 k_t (1/m_i + 1/m_j), 1/s², and its deepest δ/R*.
         let mut omega_sq = vec![0.0; p.len()];
         let mut deepest = vec![0.0_f64; p.len()];
-        for i in 0..p.len() {
-            for k in pairs.offsets[i] as usize..pairs.offsets[i + 1] as usize {
-                let j = pairs.partner[k] as usize;
-                let mut d = p.position_m[i] - p.position_m[j];
-                if let Some(pb) = self.config.periodic {
-                    d = pb.minimum_image(d);
-                }
-                let (ri, rj) = (p.radius_m[i], p.radius_m[j]);
-                let offset_m = pairs.overlap_offset_m.get(k).copied().unwrap_or(0.0);
-                let overlap_m = ri + rj - d.length() - offset_m;
-                if overlap_m <= 0.0 {
-                    continue;
-                }
-                let r_eff_m = ri * rj / (ri + rj);
-                let law = self.materials.law(p.material[i], p.material[j]);
-                let k_t = 8.0 * law.g_star_pa * (r_eff_m * overlap_m).sqrt();
-                let mode =
-                    ROTATIONAL_MODE_FACTOR * k_t * (p.inv_mass_per_kg[i] + p.inv_mass_per_kg[j]);
-                for q in [i, j] {
-                    omega_sq[q] += mode;
-                    deepest[q] = deepest[q].max(overlap_m / r_eff_m);
-                }
+        self.for_each_listed_pair(|i, j, r_eff_m, overlap_m| {
+            if overlap_m <= 0.0 {
+                return;
             }
-        }
+            let law = self.materials.law(p.material[i], p.material[j]);
+            let k_t = 8.0 * law.g_star_pa * (r_eff_m * overlap_m).sqrt();
+            let mode = ROTATIONAL_MODE_FACTOR * k_t * (p.inv_mass_per_kg[i] + p.inv_mass_per_kg[j]);
+            for q in [i, j] {
+                omega_sq[q] += mode;
+                deepest[q] = deepest[q].max(overlap_m / r_eff_m);
+            }
+        });
         let dt_s = self.state.dt_s;
         let worst = (0..p.len()).max_by(|&a, &b| omega_sq[a].total_cmp(&omega_sq[b]));
         let Some(i) = worst.filter(|&i| omega_sq[i] > 0.0) else {

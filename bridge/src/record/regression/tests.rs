@@ -2,16 +2,8 @@ use std::path::Path;
 
 use super::tolerance::{parse_tol, Tolerances};
 use super::*;
+use crate::record::compare::tests::series;
 use crate::record::first_difference;
-
-fn series(fields: &[&str], rows: &[(u64, Vec<f64>)]) -> ScalarSeries {
-    ScalarSeries {
-        message_type: "hpgr.T".into(),
-        field_names: fields.iter().map(|f| f.to_string()).collect(),
-        times_ns: rows.iter().map(|r| r.0).collect(),
-        rows: rows.iter().map(|r| r.1.clone()).collect(),
-    }
-}
 
 /// Two channels: `/a` with fields x and y every 10 ns, `/b` with z every 5 ns.
 fn channels() -> Channels {
